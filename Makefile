@@ -12,7 +12,7 @@ TORCH_PIP_ARGS ?=
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all lint sim-examples clean
+.PHONY: venv demo acronym test test-all lint sim-examples clean
 
 venv: $(STAMP)
 
@@ -25,6 +25,10 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(PY) -m vsigd demo
+
+# the real benchmark: 97 ACRONYM objects from ../shared/data/acronym_subset (at most 2 h on 2 cores)
+acronym: $(STAMP)
+	$(PY) -m vsigd demo --preset acronym
 
 test: $(STAMP)
 	$(PY) -m pytest

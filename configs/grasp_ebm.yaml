@@ -11,7 +11,7 @@ trainer:
   accelerator: auto
   devices: auto
   precision: 32-true
-  gradient_clip_val: 1.0  # a guard only: measured gradient norms stay at 0.1-0.5
+  gradient_clip_val: 1.0  # a guard against rare large steps, not a tuned value
   log_every_n_steps: 10
   check_val_every_n_epoch: 5
   callbacks:
@@ -29,29 +29,31 @@ model:
     shape_ckpt: runs/shape_vae/checkpoints/last.ckpt
     finetune_shape: false  # the paper's two stages: the shape model stays as stage 1 left it
     # noise levels (scaled units, vsigd.diffusion.schedule): SE(3)-DiF's top, 0.74; its bottom,
-    # 0.0032 (0.4 mm), is below what plane features on a ~5 mm grid resolve (measured: score
-    # cosine 0.03 there after 600 steps) and below the sampler's last level (0.02), so 0.01
+    # 0.0032 (0.4 mm), is below what plane features on a ~5 mm grid resolve and below the
+    # sampler's last level (0.02), so 0.01
     sigma_min: 0.01
     sigma_max: 0.74
     num_levels: 50
-    level_power: 0.5  # coarse levels drawn more often (vsigd.diffusion.schedule: measured)
+    level_power: 0.5  # coarse levels drawn more often (vsigd.diffusion.schedule gives the reason)
     translation_scale: 8.0  # scaled units per metre, SE(3)-DiF's
     weighting: sigma
-    lr: 1.0e-3  # measured on ACRONYM's mug: as good as 5e-4 over 300 steps, and faster early
+    lr: 1.0e-3  # chosen over 5e-4 for short CPU trainings (that comparison has no script here)
     warmup_steps: 100
+    ema_decay: 0.999  # sample with averaged weights: a ~1000-step window, a few epochs
     net:
       class_path: vsigd.nets.grasp_energy.GraspEnergyNet
       init_args:
-        query_points: gripper  # hand surface + closing region; "box" is SE(3)-DiF's
-        num_points: 32
-        positions: true  # the query points' coordinates beside their features (measured: faster)
+        query_points: pads  # hand surface + a fixed grid on the pads; "gripper": random ones
+        num_points: 16  # on the hand's surface, besides the 30 grid points
+        positions: true  # the queries' coordinates beside their features (plane features alone are bilinear on a ~5 mm grid)
         point_dim: 16
         hidden: 256
         layers: 10  # the paper's
-        dropout: 0.1  # measured: SE(3)-DiF's 0.2 learns slower in a CPU budget
+        dropout: 0.1  # lighter than SE(3)-DiF's 0.2, for short CPU trainings
         noise_dim: 64
         fourier_scale: 4.0
         head_hidden: 256
+        activation: silu  # smooth: a ReLU energy's score is piecewise constant in the pose
     sampler:
       sigma_max: 0.74
       sigma_min: 0.02
@@ -60,7 +62,7 @@ model:
       step_scale: 0.5
       noise_scale: 0.5  # SE(3)-DiF's: half the Langevin noise keeps samples in the trained range
       final_steps: 10
-      final_step_scale: 2.0  # measured: GrOpt's costs need the longer noise-free steps
+      final_step_scale: 2.0  # one step lands on a Gaussian's mean; GrOpt's costs move 4x as far as at 0.5
       max_step: 0.5
     selection:  # vsigd.sampling.selection: sample 2x, keep what the cloud does not rule out
       oversample: 2  # doubles the sampling time (100 grasps: ~1.5-2 s on 2 cores, in budget)
@@ -80,7 +82,7 @@ data:
     batch_size: 8  # objects; x num_grasps = 256 grasps per step
     num_grasps: 32
     num_workers: 1
-    num_points: [256, 2048]  # the paper's 128..2048 range, as the ShapeVAE trains
+    num_points: [128, 2048]  # every cloud size evaluated (the paper's 128..2048)
     cloud: mixed  # full clouds and single rendered views with their valid grasps, half each
     partial_prob: 0.5
     rotate: true

@@ -6,7 +6,10 @@ seed_everything: 0
 run_dir: runs/gripper_sdf
 wandb: true
 trainer:
-  max_epochs: 8  # x 250 steps; measured: 0.59 mm within 5 cm at 1000 steps, 0.45 at 2000, 0.44 at 3000
+  # 8 x 250 steps: val/mae_5cm_mm 0.59 mm after 1000 steps, 0.45 after 2000, 0.44 after 3000,
+  # one run each: python -m vsigd fit --config configs/gripper_sdf.yaml trainer.max_epochs=N
+  # run_dir=runs/gripper_sdf_N, N = 4, 8, 12 (the figure in run_dir/logs/*/metrics.csv)
+  max_epochs: 8
   accelerator: auto
   devices: auto
   log_every_n_steps: 50
@@ -15,12 +18,12 @@ model:
   class_path: vsigd.tasks.gripper_sdf.GripperSDFTask
   init_args:
     eikonal_weight: 0.1  # IGR's weight
-    lr: 1.0e-4  # measured: 5e-4 ends at 0.6 mm instead of 0.5 mm
+    lr: 1.0e-4  # 5e-4 ends at 0.6 mm instead of 0.5 mm (the run above, model.init_args.lr=5.0e-4)
     warmup_steps: 100
     net:
       class_path: vsigd.nets.gripper_sdf.GripperSDFNet
       init_args:
-        hidden: 64  # measured: reaches ~0.5 mm; small, because GrOpt queries it at every step
+        hidden: 64  # reaches ~0.5 mm (the runs above); small: GrOpt queries it at every step
         layers: 3
         margin: 0.05  # m of box around the hand the SIREN covers
 data:

@@ -8,7 +8,7 @@ trainer:
   max_epochs: 60
   accelerator: auto
   devices: auto
-  precision: 32-true  # "16-mixed" / "bf16-mixed" on a GPU
+  precision: 32-true  # 16-mixed on a GPU (jobs/train.sbatch gives each stage its precision)
   log_every_n_steps: 10
   check_val_every_n_epoch: 5
   callbacks:
@@ -20,7 +20,9 @@ model:
   class_path: vsigd.tasks.shape_vae.ShapeVAETask
   init_args:
     beta_kl: 1.0e-5  # the paper's value
-    lr: 5.0e-4  # measured: 1e-4 (Diffusion-SDF's) converges too slowly for a CPU budget
+    # Diffusion-SDF's 1e-4 converges too slowly for a CPU budget: compare val/loss against the
+    # same run with model.init_args.lr=1.0e-4
+    lr: 5.0e-4
     warmup_steps: 100
     net:
       class_path: vsigd.nets.shape_vae.TriplaneShapeVAE
@@ -40,7 +42,7 @@ data:
     root: data/demo
     batch_size: 8
     num_workers: 1
-    num_points: [256, 2048]  # one model for sparse and dense clouds (the paper's 128..2048)
+    num_points: [128, 2048]  # one model for every cloud size evaluated (the paper: 128..2048)
     num_queries: 4096
     cloud: mixed  # full-cloud subsets and rendered partial views, half each
     partial_prob: 0.5

@@ -82,8 +82,9 @@ class SdfConfig:
     uniform: int = 20_000
     coarse_sigma: float = 0.05
     fine_sigma: float = 0.0158
-    # mesh-to-sdf: distance to the nearest of this many surface samples (measured: 250k gives a
-    # mean error of 4e-4 normalised units against the exact distance, ~1.5 s an object).
+    # mesh-to-sdf: distance to the nearest of this many surface samples; the denser they are, the
+    # closer the nearest sample is to the exact nearest point (tests/test_data_prep_geometry.py
+    # bounds the error on a sphere at 100k); the time per object: docs/benchmarks.md.
     surface_samples: int = 250_000
     normal_votes: int = 11  # mesh-to-sdf's default: sign by majority of the 11 nearest normals
     sign_tolerance: float = 0.001  # m: samples this close to the surface are not sign-checked
@@ -100,8 +101,8 @@ class PointCloudConfig:
 class ViewConfig:
     count: int = 8  # the contract's minimum number of rendered views
     points: int = 1024  # each view resampled to this many points
-    # pixels: a view of a synthetic object then holds 1.1k-10k hits, median 4.8k (measured), so
-    # views are rarely padded with repeats
+    # pixels: chosen so that a view of a hand-sized object usually holds more hits than the
+    # ``points`` kept, and is rarely padded with repeats (``visible_counts`` in the shards)
     width: int = 200
     height: int = 150
     fov_deg: float = 45.0  # vertical field of view, a typical depth camera

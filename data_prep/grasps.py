@@ -14,7 +14,7 @@ import trimesh
 
 from data_prep.pointclouds import sample_surface
 from vsigd.geometry import gripper
-from vsigd.geometry.hand_occupancy import points_in_boxes, points_inside_hand
+from vsigd.geometry.hand_occupancy import points_inside_hand
 
 BATCH = 2048  # most contacts drawn per round of sampling (fewer when few poses are missing)
 PROBE_POINTS = 64  # gripper surface points tested for lying inside the object
@@ -118,9 +118,7 @@ def sample_candidates(mesh: trimesh.Trimesh, surface_points: np.ndarray, cfg,
 def view_masks(view_points: np.ndarray, T_obj_grasp: np.ndarray) -> np.ndarray:
     """(V, G) bool: grasp g is valid for view v when its closing region holds at least one of
     that view's points (the rule for training on partial clouds)."""
-    lo, hi = gripper.closing_region_bounds(gripper.MAX_OPENING)
     masks = np.zeros((len(view_points), len(T_obj_grasp)), dtype=bool)
     for v, points in enumerate(view_points):
-        g, _ = points_in_boxes(np.unique(points.astype(np.float64), axis=0), T_obj_grasp, lo, hi)
-        masks[v, g] = True
+        masks[v] = gripper.closing_region_counts(points, T_obj_grasp) > 0
     return masks

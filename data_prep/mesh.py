@@ -15,8 +15,11 @@ from data_prep.errors import ObjectError
 
 # Bodies of a convex decomposition often touch face to face, and a union keeps touching bodies
 # apart (their shared faces stay inside the solid). Growing each body by 0.05% about its centroid
-# first makes them overlap (measured: pybullet_data's duck_vhacd becomes one body; the surface
-# moves < 0.05 mm on a 10 cm object).
+# first makes them overlap (the surface moves by 0.05% of the body's size, < 0.05 mm on a 10 cm
+# object). pybullet_data's duck_vhacd, 5 bodies, becomes one (two with BODY_GROWTH = 1):
+#   python -c "import pybullet_data, trimesh; from data_prep.mesh import prepare_mesh;
+#   m = trimesh.load(pybullet_data.getDataPath() + '/duck_vhacd.obj', force='mesh');
+#   print(len(prepare_mesh(m, 0.0).split(only_watertight=False)))"   # prints 1
 BODY_GROWTH = 1.0005
 
 

@@ -8,6 +8,19 @@
 # Lightning's SLURM environment catches SIGUSR1 (sent 120 s before the time limit, below),
 # saves a checkpoint and requeues the job; the requeued job runs the same command with the
 # same run_dir and carries on from it. RUN_DIR defaults to runs/<config name>.
+#
+# Precision per stage, chosen from the config's task (PRECISION=... overrides it):
+#   GraspEBM   32-true   its DSM loss trains a score that is itself an autograd gradient
+#                        (a double backward through the energy network and the Lie maps) at
+#                        noise levels down to 1.25 mm; the Lie maps keep float32 under autocast
+#                        (vsigd.diffusion.lie), but the network's query points would still be
+#                        rounded, and no half-precision run of it has been validated yet
+#   ShapeVAE   16-mixed  one backward pass; fp16 rather than bf16 because the SIREN decoder's
+#                        first layer multiplies its input by 30 (bf16 keeps 3 fewer mantissa
+#                        bits); the grad scaler covers fp16's range
+#   GripperSDF 32-true   a 64-wide SIREN gains nothing from half precision, and its Eikonal
+#                        term is a double backward towards a sub-millimetre target
+#   other tasks 32-true  (the grasp critic): full precision until a run says otherwise
 #SBATCH --job-name=vsigd-train
 #SBATCH --nodes=1
 #SBATCH --ntasks-per-node=4
@@ -26,9 +39,13 @@ RUN_DIR=${RUN_DIR:-runs/$(basename "$CONFIG" .yaml)}
 NODES=${SLURM_NNODES:-1}
 GPUS=${SLURM_NTASKS_PER_NODE:-1}
 PYTHON=${PYTHON:-python}
+case "$(grep -o -m 1 'class_path: *vsigd\.tasks\.[a-z_]*' "$CONFIG" || true)" in
+    *vsigd.tasks.shape_vae) STAGE_PRECISION=16-mixed ;;
+    *) STAGE_PRECISION=32-true ;;  # GraspEBM, GripperSDF, and any other task
+esac
 mkdir -p logs
 # DRY_RUN=1 prints the resolved config instead of training (used by the tests).
 ${SRUN-srun} "$PYTHON" -m vsigd fit --config "$CONFIG" "run_dir=$RUN_DIR" \
     "trainer.accelerator=${ACCELERATOR:-gpu}" "trainer.devices=$GPUS" \
     "trainer.num_nodes=$NODES" "trainer.strategy=${STRATEGY:-ddp}" \
-    "trainer.precision=${PRECISION:-16-mixed}" "$@" ${DRY_RUN:+--print_config}
+    "trainer.precision=${PRECISION:-$STAGE_PRECISION}" "$@" ${DRY_RUN:+--print_config}

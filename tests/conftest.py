@@ -90,3 +90,11 @@ def tiny_grasp_ebm_ckpt(tiny_dataset, tiny_shape_vae_ckpt, tmp_path_factory) -> 
 def tiny_gripper_sdf_ckpt(tmp_path_factory) -> Path:
     """A GripperSDF checkpoint (tests/configs/gripper_sdf_tiny.yaml): ~300 steps."""
     return _fit_tiny("gripper_sdf_tiny.yaml", tmp_path_factory.mktemp("gripper_sdf") / "run")
+
+
+@pytest.fixture(scope="session")
+def tiny_grasp_critic_ckpt(tiny_dataset, tiny_shape_vae_ckpt, tmp_path_factory) -> Path:
+    """A GraspCritic checkpoint (tests/configs/grasp_critic_tiny.yaml) on the tiny ShapeVAE."""
+    return _fit_tiny("grasp_critic_tiny.yaml", tmp_path_factory.mktemp("grasp_critic") / "run",
+                     f"--data.init_args.root={tiny_dataset}",
+                     f"--model.init_args.shape_ckpt={tiny_shape_vae_ckpt}")

@@ -202,3 +202,19 @@ def test_splits_are_seeded_by_object_with_held_out_categories():
     other = assign_splits(specs, load_config(None, ["seed=1", "splits.val=0.2",
                                                     "splits.test=0.1"]))
     assert other != splits
+
+
+def test_splits_keep_an_object_at_two_scales_together_and_follow_categories():
+    from data_prep.sources import ObjectSpec
+    from data_prep.splits import assign_splits
+
+    specs = [ObjectSpec(f"{c}_{i}_{scale}", c, "acronym", "", group=f"{c}_{i}")
+             for c, n in (("Mug", 20), ("Knife", 10)) for i in range(n) for scale in (1, 2)]
+    splits = assign_splits(specs, load_config(None, ["splits.val=0.2", "splits.test=0.2"]))
+    for c, n in (("Mug", 20), ("Knife", 10)):
+        for i in range(n):
+            assert splits[f"{c}_{i}_1"] == splits[f"{c}_{i}_2"]  # one shape, one split
+    # 30 shapes: 6 test and 6 val shapes, each split's categories in proportion (Mug 2:1 Knife)
+    for which in ("test", "val"):
+        shapes = {s.group for s in specs if splits[s.object_id] == which}
+        assert len(shapes) == 6 and sum(g.startswith("Mug") for g in shapes) == 4

@@ -66,8 +66,10 @@ def test_exp_gradient_matches_numerical_jacobian():
 
 
 def test_perturb_and_inverse():
+    from vsigd.diffusion.lie import perturb
+
     H = se3.exp(torch.randn(10, 6, dtype=torch.float64))
-    Hn, eps = se3.perturb(H, 0.1)
+    Hn, eps = perturb(H, 0.1, translation_scale=1.0)  # metric twists
     torch.testing.assert_close(se3.log(Hn @ se3.inverse(H)), eps, atol=1e-10, rtol=0)
     torch.testing.assert_close(se3.inverse(H) @ H, torch.eye(4, dtype=torch.float64).expand(
         10, 4, 4), atol=1e-12, rtol=0)

@@ -91,9 +91,9 @@ def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_v
 
 
 def test_mesh_gets_simulated_success(tiny_grasp_ebm_ckpt, tiny_dataset, clouds, tmp_path):
-    sim = pytest.importorskip("vsigd.sim")
-    if not hasattr(sim, "GraspSimulator"):
-        pytest.skip("vsigd.sim.GraspSimulator is not available")
+    # the project's own simulator: a broken import (pybullet) fails this test, it never skips
+    from vsigd.sim import GraspSimulator  # noqa: F401
+
     manifest = load_manifest(tiny_dataset)
     object_id, rec = sorted(manifest["objects"].items())[0]
     group = ShardReader(tiny_dataset).group(rec["shard"], object_id)

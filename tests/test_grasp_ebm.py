@@ -10,7 +10,7 @@ import trimesh
 
 from vsigd.cli import main
 from vsigd.data.grasp_data import GraspDataset
-from vsigd.data.shape_data import CloudSpec
+from vsigd.data.items import CloudSpec
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import validate_transforms
@@ -163,3 +163,39 @@ def test_bad_settings_are_named(tiny_dataset, tiny_shape_vae_ckpt, tiny_grasp_eb
         main([*args, f"--model.init_args.shape_ckpt={tiny_grasp_ebm_ckpt}"])
     with pytest.raises(ValueError, match="shape_ckpt"):
         main([*args, "--model.init_args.shape_ckpt=null"])
+
+
+def test_batches_cut_to_fewer_points_are_normalised_as_inference_would():
+    """RefitCollate: a cloud cut to n points gets the normalisation Normalization.fit gives
+    those n points (what the sampler fits at inference), and its grasps stay where they were."""
+    from vsigd.data.grasp_data import RefitCollate
+    from vsigd.geometry.normalization import Normalization
+
+    rng = np.random.default_rng(0)
+    items = []
+    for _ in range(3):
+        cloud = rng.normal(size=(2048, 3)) * [0.05, 0.03, 0.02] + rng.normal(size=3)
+        norm = Normalization.fit(cloud)
+        T = np.tile(np.eye(4), (4, 1, 1))
+        T[:, :3, 3] = rng.normal(size=(4, 3)) * 0.05 + norm.center
+        T_ctr = T.copy()
+        T_ctr[:, :3, 3] -= norm.center
+        items.append({"points": torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32),
+                      "T_ctr_grasp": torch.as_tensor(T_ctr, dtype=torch.float32),
+                      "scale": torch.tensor(norm.scale, dtype=torch.float32),
+                      "center": torch.as_tensor(norm.center, dtype=torch.float32),
+                      "T_obj": T})
+    torch.manual_seed(0)
+    batch = RefitCollate((128, 256))([{k: v for k, v in i.items() if k != "T_obj"}
+                                      for i in items])
+    n = batch["points"].shape[1]
+    assert 128 <= n <= 256
+    for b, item in enumerate(items):
+        metric = items[b]["points"][:n].double() * item["scale"].double() + item["center"].double()
+        refit = Normalization.fit(metric.numpy())
+        np.testing.assert_allclose(batch["center"][b].numpy(), refit.center, atol=1e-5)
+        assert batch["scale"][b].item() == pytest.approx(refit.scale, rel=1e-5)
+        assert batch["points"][b].abs().max() <= 1 / 1.1 + 1e-5  # fits the unit sphere again
+        T_back = batch["T_ctr_grasp"][b].double().numpy()
+        T_back[:, :3, 3] += batch["center"][b].double().numpy()
+        np.testing.assert_allclose(T_back, item["T_obj"], atol=1e-5)

@@ -58,6 +58,18 @@ def test_training_job_resolves_a_ddp_config(tmp_path):
     assert not (tmp_path / "run").exists()  # a dry run trains nothing
 
 
+@pytest.mark.parametrize(("config", "precision"), [
+    ("configs/grasp_ebm.yaml", "32-true"),  # a double backward through the Lie maps
+    ("configs/shape_vae.yaml", "16-mixed"),
+    ("configs/gripper_sdf.yaml", "32-true"),
+])
+def test_training_job_picks_each_stages_precision(config, precision, tmp_path):
+    """The precision each stage is right in (jobs/train.sbatch's header gives the reasons)."""
+    out = run_job("train.sbatch", config, RUN_DIR=str(tmp_path / "run"))
+    assert out.returncode == 0, out.stderr
+    assert f"precision: {precision}\n" in out.stdout  # PRECISION=... would override it
+
+
 def test_training_job_names_a_config_typo(tmp_path):
     # not a dry run (--print_config skips the checks): the typo stops it before any training
     out = run_job("train.sbatch", "configs/shape_vae.yaml", "trainer.max_epohcs=3",

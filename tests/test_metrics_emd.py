@@ -58,3 +58,31 @@ def test_success_rate_mean_over_objects():
     assert out["per_object"] == {"a": 0.5, "b": 1.0}
     assert out["mean"] == pytest.approx(0.75)
     assert out["grasps"] == 5
+
+
+def test_symmetric_emd_of_a_set_against_its_pi_turned_twins_is_zero():
+    from vsigd.metrics.grasp_distance import twins
+
+    G = _random_grasps(30, seed=4)
+    assert emd(G, twins(G)) > 0.5  # plain: every pair a half turn apart
+    assert emd(G, twins(G), symmetric=True) == pytest.approx(0.0, abs=1e-9)
+    out = emd_episodes(G, twins(G), episodes=2, symmetric=True)
+    assert out["emd"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_nearest_errors_measure_mm_and_degrees_to_the_closest_reference():
+    from scipy.spatial.transform import Rotation
+
+    from vsigd.metrics.grasp_distance import nearest_errors, twins
+
+    ref = _random_grasps(5, seed=5)
+    moved = ref.copy()
+    moved[:, :3, 3] += [0.003, 0.0, 0.004]  # 5 mm, same rotation
+    mm, deg = nearest_errors(moved, ref)
+    assert mm == pytest.approx(np.full(5, 5.0), abs=1e-6) and deg == pytest.approx(np.zeros(5),
+                                                                                     abs=1e-4)
+    turned = ref.copy()
+    turned[:, :3, :3] = ref[:, :3, :3] @ Rotation.from_euler("z", 10, degrees=True).as_matrix()
+    mm, deg = nearest_errors(twins(turned), ref)  # a twin, 10 degrees about its own axis
+    assert mm == pytest.approx(np.zeros(5), abs=1e-6) and deg == pytest.approx(np.full(5, 10.0),
+                                                                                 abs=1e-4)

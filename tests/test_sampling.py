@@ -49,32 +49,33 @@ def _errors(T, poses):
 
 
 def test_dsm_and_langevin_recover_two_fixed_poses():
+    """The production energy (vsigd.nets.conditioned_energy: queries moved by the pose and
+    scaled, their coordinates beside the features, E = E_theta / sigma), trained by DSM, and
+    the production sampler from the production prior (uniform rotations, pinch centres about
+    the object): the samples land on the two poses of the data."""
+    from vsigd.nets.conditioned_energy import ConditionedEnergy
+    from vsigd.sampling.grasp_sampler import sample_grasps
+
     torch.manual_seed(0)
     shape = FourierShape()
-    net = GraspEnergyNet(num_points=16, point_dim=8, hidden=128, layers=4, dropout=0.0,
-                         noise_dim=32, head_hidden=128)
+    net = GraspEnergyNet(query_points="pads", num_points=8, point_dim=8, hidden=128, layers=4,
+                         dropout=0.0, noise_dim=32, head_hidden=128, activation="silu")
     schedule = NoiseSchedule()
-    scale = 0.1  # m per normalised unit of the stand-in shape
-
-    def energy(T, sigma):
-        B, N = T.shape[:2]
-        q = se3.transform_points(T, net.points_gripper) / scale
-        f = shape.features(None, q.reshape(B, -1, 3)).view(B, N, net.num_points, -1)
-        sigma = torch.as_tensor(sigma, dtype=torch.float32)
-        return net(f, schedule.normalized_log(sigma).expand(B, N))
+    energy_model = ConditionedEnergy(shape, net, schedule)
+    scale = torch.tensor([0.1])  # m per normalised unit of the stand-in shape
+    net(torch.zeros(1, net.num_points, energy_model.input_width), torch.zeros(1))
 
     R = se3.random_rotations(2, generator=torch.Generator().manual_seed(3))
     pinch = torch.tensor([[0.02, 0.0, 0.01], [-0.03, 0.02, 0.0]])
     poses = se3.from_rotation_translation(R, pinch - R @ torch.tensor(gripper.PINCH_CENTRE,
                                                                      dtype=torch.float32))
-    net(torch.zeros(1, 16, shape.feature_dim), torch.zeros(1))
     steps = 1000
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     lr = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps, eta_min=1e-5)
     losses = []
     for _ in range(steps):
         data = poses[torch.randint(2, (1, 256))]
-        loss = dsm_loss(energy, data, schedule, S)["loss"]
+        loss = dsm_loss(lambda T, s: energy_model(None, T, scale, s), data, schedule, S)["loss"]
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -83,19 +84,22 @@ def test_dsm_and_langevin_recover_two_fixed_poses():
     assert np.mean(losses[-100:]) < 0.6 * np.mean(losses[:100])
 
     net.eval()
-    g = torch.Generator().manual_seed(0)
-    # H_L ~ q_L: the data perturbed at the schedule's largest level
-    T0, _ = perturb(poses[torch.randint(2, (1, 128), generator=g)], torch.full((1, 128), 0.74),
-                    S, generator=g)
-    T, E = langevin_sample(energy, T0, LangevinConfig(), S, generator=g)
-    mm, deg, nearest = _errors(T[0], poses)
+
+    class StandIn:  # the shape model's code is unused by the stand-in's features
+        def condition(self, clouds, norms, rng, device):
+            assert norms[0].center == pytest.approx(np.zeros(3)) and norms[0].scale == 0.1
+            return lambda T, sigma: energy_model(None, T, scale, sigma)
+
+    # a cloud whose normalisation is the stand-in's frame: centre 0, scale 0.1 m
+    cloud = np.array([[0.1, 0, 0], [-0.1, 0, 0]]) / 1.1
+    grasps, scores = sample_grasps(StandIn(), [cloud], 128, LangevinConfig(), S, seed=0)
+    mm, deg, nearest = _errors(torch.as_tensor(grasps[0], dtype=torch.float32), poses)
     hit = (mm < 3) & (deg < 3)
     assert mm.median() < 2 and deg.median() < 2, (mm.median(), deg.median())
-    assert hit.float().mean() > 0.65, hit.float().mean()
+    assert hit.float().mean() > 0.6, hit.float().mean()
     counts = torch.bincount(nearest[hit], minlength=2)
     assert counts.min() > 0.25 * hit.sum(), counts  # both modes, not one
-    best = E[0].argsort()[:32]  # the energy tells the hits from the strays
-    assert hit[best].float().mean() > 0.9
+    assert hit[:32].float().mean() > 0.9  # the energy tells the hits from the strays
 
 
 def _box_points(half, n=2000, seed=0):
@@ -187,3 +191,36 @@ def test_sampler_settings_are_checked_and_counted():
         LangevinConfig(steps_per_level=-1)
     with pytest.raises(ValueError, match="nearest"):
         GrOptConfig(nearest=0)
+
+
+def test_oracle_energy_drives_prior_samples_to_its_modes():
+    """The oracle of a toy set (three grasps of a 4 cm box), through the production sampler
+    (uniform-rotation prior, annealed Langevin, noise-free steps), lands on those grasps."""
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.oracle import OracleEnergy
+
+    cloud = _box_points(0.02).double().numpy() + [0.3, -0.1, 0.05]  # anywhere in its frame
+    R = se3.random_rotations(3, generator=torch.Generator().manual_seed(7)).double()
+    pinch = torch.tensor([[0.01, 0.0, 0.0], [0.0, -0.01, 0.005], [0.0, 0.0, 0.0]],
+                         dtype=torch.float64) + torch.tensor([0.3, -0.1, 0.05],
+                                                              dtype=torch.float64)
+    modes = se3.from_rotation_translation(
+        R, pinch - R @ torch.tensor(gripper.PINCH_CENTRE, dtype=torch.float64))
+    grasps, scores = sample_grasps(OracleEnergy([modes.numpy()], S), [cloud], 96,
+                                   LangevinConfig(), S, seed=0)
+    mm, deg, nearest = _errors(torch.as_tensor(grasps[0]), modes)
+    hit = (mm < 3) & (deg < 3)
+    assert hit.float().mean() > 0.8, hit.float().mean()
+    assert torch.bincount(nearest[hit], minlength=3).min() > 10  # every mode, not one
+    assert np.all(np.diff(scores[0]) >= 0)  # best first
+    assert hit[:48].all()  # the lower half of the scores are all hits
+
+
+def test_gropt_follows_a_move_to_another_dtype():
+    """GrOpt's boxes are buffers: moved with .to() (a stand-in for a device move) it works."""
+    points = _box_points(0.02)[None].double()
+    T = _top_down_grasps([0.1034], [0.01]).double()
+    costs = GrOpt(analytic_gripper_sdf, GrOptConfig(), S).to(torch.float64)
+    assert costs.pinch.dtype == torch.float64
+    value = costs(T, points)
+    assert value.dtype == torch.float64 and value.item() > 0

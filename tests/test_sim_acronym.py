@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from vsigd import cli
+from vsigd.data.acronym import load_mesh, read_grasp_file
 from vsigd.sim import GraspSimulator
 from vsigd.sim.agreement import agreement
-from vsigd.sim.inputs import load_mesh, read_grasps
+from vsigd.sim.inputs import read_grasps
 
-# Balanced accuracy on all 2000 grasps per object (docs/simulator.md): mug 0.82, table 0.86.
+# Balanced accuracy on all 2000 grasps per object (docs/simulator.md, "Agreement with ACRONYM's
+# FleX labels"): mug 0.874, table 0.846.
 # The default run checks a seeded subset of 150 grasps against a floor a little lower (a
 # 150-grasp estimate of a balanced accuracy has a standard error of about 0.03).
 SUBSET = 150
@@ -19,7 +21,8 @@ FULL_FLOOR = 0.80
 
 
 def load_object(acronym_root, path):
-    grasps = read_grasps(path)
+    """The mesh and grasps as the data pipeline reads them (vsigd.data.acronym)."""
+    grasps = read_grasp_file(path)
     mesh = load_mesh(acronym_root / grasps.mesh_file, grasps.scale)
     return mesh, grasps
 

@@ -35,12 +35,12 @@ def test_centred_grasp_on_a_cube_holds_and_far_or_inside_grasps_fail():
         grasp_at([0, 0, 0.09]),  # pushed 9 cm along the approach: the cube sits in the palm
     ])
     res = GraspSimulator().evaluate(cube(), grasps, mass=0.05, friction=1.0)
-    assert res.reason.tolist() == ["success", "lost_closing", "initial_collision"]
+    assert res.reason.tolist() == ["success", "empty", "initial_collision"]
     assert res.success.tolist() == [True, False, False]
     assert res.success_rate == pytest.approx(1 / 3)
     summary = res.to_dict()
-    assert summary["counts"] == {"success": 1, "initial_collision": 1, "lost_closing": 1,
-                                 "lost_shaking": 0, "blew_up": 0}
+    assert summary["counts"] == {"success": 1, "initial_collision": 1, "empty": 1,
+                                 "slipped": 0, "lost_shaking": 0, "blew_up": 0}
     assert summary["timings"]["simulated_grasps"] == 1
     # the held cube barely turned in the hand
     assert res.object_motion_shaking[0] < 0.05

@@ -1,9 +1,9 @@
 """Entry point of ``python -m vsigd``.
 
 Lightning subcommands (``fit``, ``validate``, ``test``, ``predict``) go to LightningCLI; the
-others (``simulate``, ``reconstruct``, ``grasp``, ``evaluate``, ``evaluate-shapes``, ``demo``)
-are plain argparse
-programs in ``vsigd.commands``. ``main(args)`` takes an argument list so tests drive the real CLI.
+others (``simulate``, ``reconstruct``, ``grasp``, ``evaluate``, ``evaluate-shapes``,
+``label-grasps``, ``demo``) are plain argparse programs in ``vsigd.commands``. ``main(args)``
+takes an argument list so tests drive the real CLI.
 Lightning commands also take bare ``key=value`` overrides (``trainer.max_epochs=5``), like
 ``python -m data_prep build``.
 """
@@ -20,6 +20,7 @@ COMMANDS = {
     "grasp": "vsigd.commands.grasp",
     "evaluate": "vsigd.commands.evaluate",
     "evaluate-shapes": "vsigd.commands.evaluate_shapes",
+    "label-grasps": "vsigd.commands.label_grasps",
     "demo": "vsigd.commands.demo",
 }
 LIGHTNING_COMMANDS = ("fit", "validate", "test", "predict")

@@ -18,6 +18,8 @@ class ObjectSpec:
     source_path: str  # the file it comes from, or the generator's name for synthetic shapes
     params: dict = field(default_factory=dict, hash=False)  # what the loader needs
     split: str | None = None  # a split forced by the config (held-out scans)
+    group: str | None = None  # objects of one group share a split (one shape at two scales);
+    # None: the object is a group of its own
 
 
 @dataclass

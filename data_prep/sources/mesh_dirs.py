@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from data_prep.errors import ObjectError
 from data_prep.sources.base import ObjectSpec, RawObject
+from vsigd.data.acronym import load_mesh
 
 
 def list_objects(cfg) -> list[ObjectSpec]:
@@ -32,11 +32,9 @@ def list_objects(cfg) -> list[ObjectSpec]:
 
 def load(spec: ObjectSpec, cfg) -> RawObject:
     try:
-        mesh = trimesh.load(spec.source_path, force="mesh", process=False)
-    except Exception as e:  # trimesh raises many types for unreadable files
-        raise ObjectError(f"cannot read mesh file {spec.source_path}: {e}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ObjectError(f"mesh file {spec.source_path} holds no triangles")
+        mesh = load_mesh(spec.source_path)
+    except (OSError, ValueError) as e:  # the message names the file
+        raise ObjectError(str(e)) from None
     scale = spec.params["scale"]
     if scale is None:  # rescale so that the largest extent is `size` metres
         extent = float(np.max(mesh.extents)) if np.isfinite(mesh.vertices).all() else 0.0

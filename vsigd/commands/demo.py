@@ -1,13 +1,17 @@
 """``python -m vsigd demo`` (``make demo``): the whole pipeline on the embedded data, on a CPU.
 
     python -m vsigd demo [--workers 2] [--data data/demo] [--runs runs/demo] [--out reports/demo]
+    python -m vsigd demo --preset acronym      # (``make acronym``) the real ACRONYM benchmark
 
-1. build the demo dataset (configs/data/demo.yaml: procedural objects, pybullet_data's random
-   objects and four real scans held out for testing), labelled by the simulator;
+1. build the dataset: the demo's (configs/data/demo.yaml: procedural objects, pybullet_data's
+   random objects and four real scans held out for testing, labelled by the simulator), or with
+   ``--preset acronym`` the 97 real ACRONYM objects of ../shared/data/acronym_subset with their
+   FleX labels (configs/data/acronym_subset.yaml, split by object);
 2. train GripperSDF, ShapeVAE and GraspEBM (configs/gripper_sdf.yaml, shape_vae.yaml,
-   grasp_ebm.yaml, with the demo's budget);
+   grasp_ebm.yaml, with the preset's budget);
 3. evaluate on the held-out objects: simulated SR and EMD with and without GrOpt, at 1024 and
-   128 points and on single views, into a report with figures.
+   128 points and on single views (and, for ACRONYM, the oracle: what the sampler and the
+   simulator allow), into a report with figures.
 
 A rerun reuses what is finished: the data build skips built objects, a stage whose run folder
 says COMPLETED is skipped, and an interrupted one resumes from its last checkpoint.
@@ -20,10 +24,11 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from vsigd.lightning_cli import is_completed
-from vsigd.utils.files import write_json_atomic
+from vsigd.utils.files import write_json_atomic, write_text_atomic
 
 # Stages after the data: (name, config, the expected minutes on 2 cores).
 TRAINING = (
@@ -33,12 +38,37 @@ TRAINING = (
 )
 
 
+@dataclass(frozen=True)
+class Preset:
+    data_config: str
+    data: str
+    runs: str
+    out: str
+    build_minutes: int  # expected on 2 free cores
+    epochs: dict = field(default_factory=dict)  # stage -> max_epochs override
+    evaluate: tuple = ()  # extra evaluate flags
+
+
+PRESETS = {
+    "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo", 8),
+    # 106 training files: 25 ShapeVAE epochs (53 steps each) and 40 GraspEBM epochs (106 steps
+    # each) fit the 2-hour budget on 2 cores (docs/results.md, "ACRONYM subset")
+    "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
+                      "reports/acronym", 3, {"shape_vae": 25, "grasp_ebm": 40}, ("--oracle",)),
+}
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="python -m vsigd demo", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", default="data/demo", help="dataset folder to build or reuse")
-    p.add_argument("--runs", default="runs/demo", help="folder of the three training runs")
-    p.add_argument("--out", default="reports/demo", help="evaluation report folder")
+    p.add_argument("--preset", default="demo", choices=sorted(PRESETS),
+                   help="demo: the embedded data (default); acronym: the ACRONYM subset")
+    p.add_argument("--data", default=None, help="dataset folder to build or reuse "
+                   "(default: the preset's, data/demo or data/acronym_subset)")
+    p.add_argument("--runs", default=None, help="folder of the three training runs "
+                   "(default: runs/<preset>)")
+    p.add_argument("--out", default=None, help="evaluation report folder "
+                   "(default: reports/<preset>)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="processes for the data build and the simulator (default: all cores)")
     p.add_argument("--num-grasps", type=int, default=50, help="grasps per object and setting")
@@ -58,12 +88,15 @@ def _run(step: str, argv: list[str]) -> float:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    preset = PRESETS[args.preset]
+    args.data, args.out = args.data or preset.data, args.out or preset.out
     py = [sys.executable, "-m"]
-    runs = Path(args.runs)
+    runs = Path(args.runs or preset.runs)
     timings = {}
     start = time.perf_counter()
-    timings["data"] = _run("1/5 building the demo dataset (~8 min on 2 free cores)", py + [
-        "data_prep", "build", "--config", "configs/data/demo.yaml", "--out", args.data,
+    timings["data"] = _run(f"1/5 building the {args.preset} dataset (~{preset.build_minutes} min "
+                           "on 2 free cores)", py + [
+        "data_prep", "build", "--config", preset.data_config, "--out", args.data,
         "--workers", str(args.workers)])
     for i, (name, config, minutes) in enumerate(TRAINING, start=2):
         run_dir = runs / name
@@ -72,6 +105,8 @@ def main(argv=None) -> int:
             timings[name] = 0.0
             continue
         overrides = [f"run_dir={run_dir}", f"wandb={str(args.wandb).lower()}"]
+        if name in preset.epochs:
+            overrides.append(f"trainer.max_epochs={preset.epochs[name]}")
         if name != "gripper_sdf":
             overrides.append(f"data.init_args.root={args.data}")
         if name == "grasp_ebm":
@@ -84,11 +119,17 @@ def main(argv=None) -> int:
         "--data", args.data, "--split", "test", "--out", args.out,
         "--num-points", "128,1024", "--partial", "--partial-views", "1",
         "--gropt", "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
-        "--num-grasps", str(args.num_grasps), "--workers", str(args.workers)])
+        "--num-grasps", str(args.num_grasps), "--workers", str(args.workers),
+        *preset.evaluate])
     total = time.perf_counter() - start
+    for name, *_ in TRAINING:  # the configs each stage trained with, beside the report
+        saved = runs / name / "config.yaml"
+        if saved.is_file():
+            write_text_atomic(Path(args.out) / f"config_{name}.yaml", saved.read_text())
     write_json_atomic(Path(args.out) / "demo_timings.json",
-                      {"seconds": timings, "total_seconds": total, "workers": args.workers})
-    print(f"\ndemo finished in {total / 60:.1f} min: "
+                      {"preset": args.preset, "seconds": timings, "total_seconds": total,
+                       "workers": args.workers})
+    print(f"\n{args.preset} finished in {total / 60:.1f} min: "
           + ", ".join(f"{k} {v / 60:.1f} min" for k, v in timings.items())
           + f"\nreport: {args.out}/summary.json and the figures beside it")
     return 0

@@ -5,9 +5,14 @@
         --gropt --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt \\
         --baseline-ckpt runs/grasp_ebm_vnn/checkpoints/last.ckpt --out reports/demo
 
-Methods in one report: ours, ours+gropt (with --gropt), the baseline (with --baseline-ckpt)
-and the reference grasps replayed (the simulator's ceiling; --no-reference drops it). A method
-left out is named in the report with the reason. See vsigd.evaluation.report for the files.
+Methods in one report: ours, ours+gropt (with --gropt), ours+critic and ours+gropt+critic (with
+--critic: the same samples ranked by the grasp critic, which picks the best of the oversampled
+candidates), the baseline (with --baseline-ckpt),
+the oracle (with --oracle: the exact smoothed energy of the object's successful reference grasps
+through the same sampler, selection and GrOpt: what the sampler and simulator allow) and the
+reference grasps replayed (a consistency check of the simulator against the labels;
+--no-reference drops it). A method left out is named in the report with the reason. See
+vsigd.evaluation.report for the files.
 """
 
 from __future__ import annotations
@@ -43,11 +48,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="views per object with --partial (default 2)")
     p.add_argument("--gropt", action="store_true", help="also ours + GrOpt (needs --gripper-sdf)")
     p.add_argument("--gripper-sdf", help="GripperSDF checkpoint for GrOpt")
+    p.add_argument("--critic", help="GraspCritic checkpoint: also ours (+gropt) ranked by it")
     p.add_argument("--baseline-ckpt", help="GraspEBM checkpoint of the VNN / SE(3)-DiF baseline")
+    p.add_argument("--oracle", action="store_true",
+                   help="also the oracle energy (and oracle+gropt with --gropt)")
     p.add_argument("--no-reference", action="store_true", help="skip the reference replay")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps per object and setting")
     p.add_argument("--limit", type=int, default=None, help="evaluate only the first N objects")
     p.add_argument("--workers", type=int, default=1, help="simulator worker processes")
+    p.add_argument("--protocol", choices=("shake", "lift"), default="shake",
+                   help="simulated test after closing: shake (ACRONYM's FleX test) or lift "
+                   "(SE(3)-DiF's Isaac Gym test); see docs/simulator.md")
     p.add_argument("--render-objects", type=int, default=8,
                    help="objects drawn with their grasps per method (default 8)")
     p.add_argument("--oversample", type=int, default=None,
@@ -62,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def build_methods(args):
     from vsigd.commands.grasp import selection_override
-    from vsigd.evaluation.methods import MethodSet, ModelMethod, ReferenceMethod
+    from vsigd.evaluation.methods import MethodSet, ModelMethod, OracleMethod, ReferenceMethod
     from vsigd.grasping import GraspGenerator
 
     out = MethodSet()
@@ -74,12 +85,34 @@ def build_methods(args):
         out.methods.append(ModelMethod("ours+gropt", ours, gropt=True, seed=args.seed))
     else:
         out.missing["ours+gropt"] = "run without --gropt"
+    if args.critic:
+        from vsigd.tasks.checkpoints import load_task
+
+        critic = load_task(args.critic, "grasp_critic", map_location=args.device).to(args.device)
+        # the same network and settings as ours, its candidates ranked by the critic
+        ranked = GraspGenerator(ours.task, ours.gripper_sdf, ours.sampler, ours.gropt,
+                                ours.selection, critic=critic)
+        out.methods.append(ModelMethod("ours+critic", ranked, seed=args.seed))
+        if args.gropt:
+            out.methods.append(ModelMethod("ours+gropt+critic", ranked, gropt=True,
+                                           seed=args.seed))
+        else:
+            out.missing["ours+gropt+critic"] = "run without --gropt"
+    else:
+        out.missing["ours+critic"] = "no --critic given"
     if args.baseline_ckpt:
         baseline = GraspGenerator.from_checkpoint(args.baseline_ckpt, device=args.device,
                                                   selection=selection)
         out.methods.append(ModelMethod("baseline", baseline, seed=args.seed))
     else:
         out.missing["baseline"] = "no --baseline-ckpt given"
+    if args.oracle:
+        out.methods.append(OracleMethod(ours, seed=args.seed))
+        if args.gropt:
+            out.methods.append(OracleMethod(ours, gropt=True, seed=args.seed,
+                                            name="oracle+gropt"))
+    else:
+        out.missing["oracle"] = "run without --oracle"
     if not args.no_reference:
         out.methods.append(ReferenceMethod(seed=args.seed))
     else:
@@ -92,7 +125,7 @@ def check_args(args):
         raise ValueError(f"--num-grasps must be positive, got {args.num_grasps}")
     if args.gropt and not args.gripper_sdf:
         raise ValueError("--gropt needs --gripper-sdf (a GripperSDF checkpoint)")
-    for flag in ("ckpt", "gripper_sdf", "baseline_ckpt"):
+    for flag in ("ckpt", "gripper_sdf", "baseline_ckpt", "critic"):
         path = getattr(args, flag)
         if path and not Path(path).is_file():
             raise FileNotFoundError(f"--{flag.replace('_', '-')} {path} does not exist")
@@ -123,7 +156,7 @@ def main(argv=None) -> int:
 
     start = time.perf_counter()
     rows, panels = evaluate_objects(args.data, args.split, methods.methods, settings,
-                                    args.num_grasps, GraspSimulator(), args.workers, args.limit,
+                                    args.num_grasps, GraspSimulator({"protocol": args.protocol}), args.workers, args.limit,
                                     render_objects=args.render_objects)
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start

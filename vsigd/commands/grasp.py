@@ -2,11 +2,13 @@
 
     python -m vsigd grasp --ckpt runs/grasp_ebm/checkpoints/last.ckpt --pointcloud scan.ply \\
         --num 100 [--gropt --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt] \\
-        [--mesh object.obj] --out grasps.npz
+        [--critic runs/grasp_critic/checkpoints/last.ckpt] [--mesh object.obj] --out grasps.npz
 
-Writes ``grasps`` (N, 4, 4) T_obj_grasp in the cloud's frame (metres), ``energies`` (N,) (lowest
-first), with ``--mesh`` also ``success`` (N,) from the grasp simulator, and ``config`` (the
-settings used, as JSON).
+Writes ``grasps`` (N, 4, 4) T_obj_grasp in the cloud's frame (metres), ``energies`` (N,) (the
+scores they are ranked by, lowest first), with ``--critic`` the candidates ranked by the grasp
+critic instead (``energies`` then hold minus its log-probability of success, and
+``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
+simulator, and ``config`` (the settings used, as JSON).
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gropt", action="store_true",
                    help="refine with GrOpt (collision and pinch costs); needs --gripper-sdf")
     p.add_argument("--gripper-sdf", default=None, help="a GripperSDF checkpoint, for --gropt")
+    p.add_argument("--critic", default=None,
+                   help="a GraspCritic checkpoint (stage grasp_critic): rank the candidates by "
+                        "its predicted success")
     p.add_argument("--mesh", default=None,
                    help="the object's mesh (metres, the cloud's frame): simulate every grasp")
     p.add_argument("--mass", type=float, default=None, help="kg, for --mesh (default: from "
@@ -91,25 +96,32 @@ def main(argv=None) -> int:
         points = load_point_cloud(args.pointcloud)
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            selection=selection_override(args.oversample))
+            selection=selection_override(args.oversample), critic=args.critic)
         grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
                                               seed=args.seed, progress=args.progress)
         out = {"grasps": grasps, "energies": energies}
+        if args.critic:
+            out["success_prob"] = np.exp(-energies)
         if args.mesh:
             out["success"] = _simulate(args.mesh, grasps, args.mass, args.friction)
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num": args.num,
-              "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "seed": args.seed,
-              "mesh": args.mesh, "sampler": dataclasses.asdict(generator.sampler),
+              "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
+              "seed": args.seed, "mesh": args.mesh,
+              "sampler": dataclasses.asdict(generator.sampler),
               "gropt_config": dataclasses.asdict(generator.gropt),
               "selection": dataclasses.asdict(generator.selection)}
     out["config"] = np.array(json.dumps(config))
     with atomic_path(args.out, suffix=".npz") as tmp:
         np.savez(tmp, **out)
-    line = (f"wrote {args.out}: {len(grasps)} grasps, energies {energies[0]:.3g} to "
-            f"{energies[-1]:.3g}")
+    if args.critic:
+        line = (f"wrote {args.out}: {len(grasps)} grasps, critic success probability "
+                f"{out['success_prob'].max():.2f} to {out['success_prob'].min():.2f}")
+    else:
+        line = (f"wrote {args.out}: {len(grasps)} grasps, energies {energies[0]:.3g} to "
+                f"{energies[-1]:.3g}")
     if "success" in out:
         line += f", simulated success rate {out['success'].mean():.2f}"
     print(line)

@@ -3,6 +3,7 @@
     python -m vsigd simulate --grasps ../shared/data/acronym/grasps/Mug_...h5 \\
         --mesh-root ../shared/data/acronym --workers 2 --out runs/sim/mug.json
     python -m vsigd simulate --mesh obj.obj --scale 0.01 --grasps grasps.npy --out sim.json
+    python -m vsigd simulate ... --protocol lift     # SE(3)-DiF's lift test, not the shake
 
 ``--grasps`` takes an ACRONYM .h5 (``grasps/transforms``; the mesh, scale, mass and friction
 default to the file's own ``object/*`` entries, the mesh resolved against ``--mesh-root``), a
@@ -21,6 +22,7 @@ import numpy as np
 
 from vsigd.sim import GraspSimulator, SimConfig
 from vsigd.sim.agreement import agreement, format_agreement
+from vsigd.sim.config import PROTOCOLS
 from vsigd.sim.inputs import load_mesh, read_grasps
 from vsigd.utils.files import write_json_atomic
 
@@ -40,8 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, help="simulate only N grasps")
     p.add_argument("--sample-seed", type=int, help="with --limit: a seeded random subset "
                    "instead of the first N")
+    p.add_argument("--protocol", choices=PROTOCOLS,
+                   help="the test after closing: shake (ACRONYM's FleX test, the default) or "
+                   "lift (SE(3)-DiF's Isaac Gym test); the same as --set protocol=...")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a SimConfig setting (repeatable), e.g. --set finger_force=5")
+                   help="override a SimConfig setting (repeatable), e.g. "
+                   "--set finger_force_per_kg=200")
     p.add_argument("--print-config", action="store_true", help="print the resolved config")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="JSON file for the results")
@@ -76,7 +82,13 @@ def _finite_or_none(values: np.ndarray) -> list:
 
 
 def run(args) -> int:
-    config = SimConfig.from_any(parse_overrides(args.set))
+    overrides = parse_overrides(args.set)
+    if args.protocol is not None:
+        if overrides.get("protocol", args.protocol) != args.protocol:
+            raise ValueError(f"--protocol {args.protocol} contradicts --set "
+                             f"protocol={overrides['protocol']}")
+        overrides["protocol"] = args.protocol
+    config = SimConfig.from_any(overrides)
     if args.print_config:
         for key, value in config.to_dict().items():
             print(f"{key}: {value}")
@@ -97,7 +109,8 @@ def run(args) -> int:
                                              friction=friction, workers=args.workers,
                                              progress=not args.no_progress)
     summary = result.to_dict()
-    print(f"{mesh_path.name}: {len(index)} grasps, success rate {result.success_rate:.3f} "
+    print(f"{mesh_path.name} ({config.protocol}): {len(index)} grasps, success rate "
+          f"{result.success_rate:.3f} "
           f"({', '.join(f'{k} {v}' for k, v in summary['counts'].items() if v)}) in "
           f"{summary['timings']['total_s']:.1f} s")
     out = {

@@ -15,7 +15,8 @@ import warnings
 import numpy as np
 import torch
 
-from vsigd.data.shape_data import CloudSpec, ObjectItems, SplitDataModule, random_rotation
+from vsigd.data.items import (CloudSpec, ObjectItems, PointCountCollate, SplitDataModule,
+                              random_rotation)
 from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
 from vsigd.geometry.normalization import Normalization
 
@@ -97,6 +98,26 @@ class GraspDataset(ObjectItems):
         }
 
 
+class RefitCollate(PointCountCollate):
+    """Cuts a batch's clouds to one random size, then fits each item's normalisation again to
+    the points it kept: inference fits the normalisation to the cloud it is given (128 points or
+    2048), so training must see the frame a cloud of that size gives, not the frame of the
+    2048 points it was cut from. The grasps follow the new centre."""
+
+    def __call__(self, items):
+        batch = super().__call__(items)
+        if batch["points"].shape[1] == items[0]["points"].shape[0]:
+            return batch
+        points = batch["points"] * batch["scale"][:, None, None] + batch["center"][:, None]
+        for b, cloud in enumerate(points.double().numpy()):
+            norm = Normalization.fit(cloud)
+            center = torch.as_tensor(norm.center, dtype=torch.float32)
+            batch["points"][b] = torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32)
+            batch["T_ctr_grasp"][b, :, :3, 3] += batch["center"][b] - center
+            batch["center"][b], batch["scale"][b] = center, norm.scale
+        return batch
+
+
 class GraspDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
@@ -114,6 +135,7 @@ class GraspDataModule(SplitDataModule):
         super().__init__()
         self.save_hyperparameters()
         self._set_clouds(num_points, cloud, partial_prob)
+        self.collate = RefitCollate(num_points)
 
     def _dataset(self, split: str, repeats: int = 1):
         h = self.hparams

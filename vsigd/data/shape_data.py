@@ -9,30 +9,20 @@ random rotation about the object's centre.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import lightning as L
 import numpy as np
 import torch
-from scipy.spatial.transform import Rotation
-from torch.utils.data import DataLoader, Dataset
 
+# the shared pieces live in vsigd.data.items; their names stay importable from here
+from vsigd.data.items import (  # noqa: F401
+    CLOUDS,
+    CloudSpec,
+    ObjectItems,
+    PointCountCollate,
+    SplitDataModule,
+    random_rotation,
+)
 from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
 from vsigd.geometry.normalization import Normalization
-
-CLOUDS = ("full", "partial", "mixed")
-
-
-@dataclass
-class CloudSpec:
-    """Which cloud an item shows the encoder."""
-
-    kind: str = "full"  # full | partial | mixed
-    partial_prob: float = 0.5  # with "mixed": chance of a partial view
-
-    def __post_init__(self):
-        if self.kind not in CLOUDS:
-            raise ValueError(f"cloud must be one of {CLOUDS}, got {self.kind!r}")
 
 
 def draw_cloud(group, spec: CloudSpec, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -45,23 +35,6 @@ def draw_cloud(group, spec: CloudSpec, count: int, rng: np.random.Generator) -> 
         cloud = group["pointcloud/full/points"][()]
     replace = len(cloud) < count
     return cloud[rng.choice(len(cloud), count, replace=replace)].astype(np.float64)
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    return Rotation.random(random_state=rng).as_matrix()
-
-
-class ObjectItems(Dataset):
-    """Items drawn from a split's objects, ``repeats`` per object per epoch; subclasses set
-    ``objects``, ``repeats``, ``seed`` and ``training``."""
-
-    def __len__(self):
-        return len(self.objects) * self.repeats
-
-    def _rng(self, index: int) -> np.random.Generator:
-        if self.training:  # fresh randomness every epoch, reproducible under seed_everything
-            return np.random.default_rng(torch.randint(0, 2**62, ()).item())
-        return np.random.default_rng([self.seed, index])  # the same items every validation
 
 
 class ShapeSDFDataset(ObjectItems):
@@ -77,7 +50,6 @@ class ShapeSDFDataset(ObjectItems):
         self.cloud = cloud or CloudSpec()
         self.rotate, self.repeats, self.seed = rotate, repeats, seed
         self.training = split == "train"
-
 
     def __getitem__(self, index: int) -> dict:
         object_id, shard = self.objects[index % len(self.objects)]
@@ -100,65 +72,6 @@ class ShapeSDFDataset(ObjectItems):
             "queries": torch.as_tensor(norm.to_normalized(queries), dtype=torch.float32),
             "sdf": torch.as_tensor(sdf / norm.scale, dtype=torch.float32),
         }
-
-
-class PointCountCollate:
-    """Stacks items; with a (min, max) range, cuts every cloud of a batch to one random size.
-
-    Items carry random subsets, so keeping the first n points is itself a random subset.
-    """
-
-    def __init__(self, num_points):
-        self.range = (num_points, num_points) if isinstance(num_points, int) else tuple(
-            num_points)
-
-    def __call__(self, items):
-        batch = torch.utils.data.default_collate(items)
-        lo, hi = self.range
-        if hi > lo:
-            n = int(torch.randint(lo, hi + 1, ()).item())
-            batch["points"] = batch["points"][:, :n]
-        return batch
-
-
-class SplitDataModule(L.LightningDataModule):
-    """The splits of a dataset folder as loaders; subclasses say what an item is through
-    ``_dataset(split, repeats)`` and set ``self.collate``. Training batches go through the
-    collate (random cloud sizes); evaluation batches keep full clouds, fixed."""
-
-    def _set_clouds(self, num_points, cloud: str, partial_prob: float):
-        """Which clouds items carry (CloudSpec) and the batch sizes they are cut to."""
-        self.cloud = CloudSpec(cloud, partial_prob)
-        self.collate = PointCountCollate(num_points)
-        self.max_points = self.collate.range[1]
-
-    def _dataset(self, split: str, repeats: int = 1):
-        raise NotImplementedError
-
-    def setup(self, stage: str | None = None):
-        if stage in ("fit", None):
-            self.train_set = self._dataset("train", self.hparams.repeats)
-        if stage in ("fit", "validate", None):
-            self.val_set = self._dataset("val")
-        if stage in ("test", "predict", None):
-            self.test_set = self._dataset("test")
-
-    def _loader(self, dataset, shuffle: bool):
-        h = self.hparams
-        return DataLoader(dataset, batch_size=h.batch_size, shuffle=shuffle,
-                          num_workers=h.num_workers, collate_fn=self.collate if shuffle else None,
-                          persistent_workers=h.num_workers > 0)
-
-    def train_dataloader(self):
-        return self._loader(self.train_set, shuffle=True)
-
-    def val_dataloader(self):
-        return self._loader(self.val_set, shuffle=False)
-
-    def test_dataloader(self):
-        return self._loader(self.test_set, shuffle=False)
-
-    predict_dataloader = test_dataloader
 
 
 class ShapeDataModule(SplitDataModule):

@@ -32,14 +32,27 @@ def exp_scaled(eps: torch.Tensor, translation_scale: float) -> torch.Tensor:
     return se3.exp(unscale_twist(eps, translation_scale))
 
 
-def perturb(T: torch.Tensor, sigma: torch.Tensor, translation_scale: float,
+def apply_twist(eps: torch.Tensor, T: torch.Tensor, translation_scale: float) -> torch.Tensor:
+    """``Exp(eps) @ T`` for scaled twists (..., 6) and poses (..., 4, 4), in float32 or better
+    even under autocast (bf16-mixed / 16-mixed training): at the finest noise level (0.01, a
+    1.25 mm and 0.6 deg step) half precision's 2-3 significant digits would round the
+    perturbation itself, and the DSM target, computed from eps, would no longer match the pose
+    the network is shown."""
+    full = torch.promote_types(torch.promote_types(eps.dtype, T.dtype), torch.float32)
+    with torch.autocast(T.device.type, enabled=False):
+        return exp_scaled(eps.to(full), translation_scale) @ T.to(full)
+
+
+def perturb(T: torch.Tensor, sigma, translation_scale: float = TRANSLATION_SCALE,
             generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """``Exp(eps) @ T`` with eps ~ N(0, sigma^2 I) in scaled units; sigma broadcasts to T's batch
-    shape. Returns (T_noisy, eps)."""
+    """``Exp(eps) @ T`` with eps ~ N(0, sigma^2 I) in scaled units (``translation_scale`` 1:
+    metric twists); ``sigma`` a number or a tensor broadcastable to T's batch shape.
+    Returns (T_noisy, eps)."""
     device = generator.device if generator is not None else T.device
     eps = torch.randn(*T.shape[:-2], 6, dtype=T.dtype, device=device, generator=generator)
+    sigma = torch.as_tensor(sigma, dtype=T.dtype, device=T.device)
     eps = eps.to(T.device) * sigma[..., None]
-    return exp_scaled(eps, translation_scale) @ T, eps
+    return apply_twist(eps, T, translation_scale), eps
 
 
 def lie_score(energy_fn, T: torch.Tensor, translation_scale: float,
@@ -47,12 +60,16 @@ def lie_score(energy_fn, T: torch.Tensor, translation_scale: float,
     """(-dE/d eps at eps = 0, E) for ``energy_fn(T) -> (...)`` energies of (..., 4, 4) poses.
 
     One autograd call. With ``create_graph`` the score stays differentiable in the network's
-    parameters (the denoising loss trains through it).
+    parameters (the denoising loss trains through it). Under autocast only ``energy_fn`` runs
+    in half precision; the pose composition and the backward pass keep the poses' precision.
     """
     eps = torch.zeros(*T.shape[:-2], 6, dtype=T.dtype, device=T.device, requires_grad=True)
     with torch.enable_grad():
-        energy = energy_fn(exp_scaled(eps, translation_scale) @ T)
-        (grad,) = torch.autograd.grad(energy.sum(), eps, create_graph=create_graph)
+        energy = energy_fn(apply_twist(eps, T, translation_scale))
+        # outside autocast, as torch runs backward passes: under it the backward of the
+        # float32 Lie maps would be recast to half precision
+        with torch.autocast(T.device.type, enabled=False):
+            (grad,) = torch.autograd.grad(energy.sum(), eps, create_graph=create_graph)
     return -grad, energy
 
 

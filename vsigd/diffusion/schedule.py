@@ -7,15 +7,13 @@ geometric sequence sigma_1 < ... < sigma_L, as in NCSN (Song & Ermon, 2019).
 Default range: SE(3)-DiffusionFields draws t ~ U(1e-5, 1) and sigma(t) = sqrt((0.5^(2t) - 1) /
 (2 ln 0.5)), i.e. sigma from 0.0032 to 0.74 in the same scaled units (translations x 8). The top,
 0.74, is kept. The bottom is raised to 0.01 (1.25 mm, 0.6 deg): the grasp model reads plane
-features on a ~5 mm grid, which do not resolve SE(3)-DiF's 0.4 mm (measured on ACRONYM's mug:
-score cosine 0.03 at sigma = 0.005 after 600 steps, 0.4 at 0.1), and the sampler stops at 0.02.
+features on a ~5 mm grid, which cannot resolve SE(3)-DiF's 0.4 mm, and the sampler stops at
+0.02 anyway.
 
-Levels are drawn with probability proportional to sigma_k ** ``level_power``. Measured on the
-known-distribution test (tests/test_sampling.py, 1000 steps): with the uniform choice (power 0)
-the coarse levels, whose scores carry samples in from the prior, learn slowest (score cosine
-0.60-0.75 at sigma 0.7 against 0.99 at 0.1) and only ~75% of Langevin samples reach the mode;
-power 0.5 lifts that cosine to 0.87 and the hit rate to ~91% while the fine levels keep theirs;
-power 1 starves the fine levels (median error 0.3 -> 1 mm).
+Levels are drawn with probability proportional to sigma_k ** ``level_power``. The default 0.5
+draws the coarse levels, whose scores carry samples in from the prior, more often than the
+uniform choice (power 0) does, without starving the fine levels as a power of 1 would; the
+known-distribution test (tests/test_sampling.py) checks that samples reach both modes with it.
 """
 
 from __future__ import annotations

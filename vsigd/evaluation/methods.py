@@ -2,8 +2,11 @@
 
 - ``ModelMethod``: a trained GraspEBM (ours, or the VNN / SE(3)-DiF-style baseline), optionally
   with GrOpt (a trained GripperSDF).
-- ``ReferenceMethod``: the object's own successful reference grasps replayed, the simulator's
-  ceiling on that data (it needs no cloud).
+- ``OracleMethod``: the exact sigma-smoothed energy of the object's successful reference grasps
+  (vsigd.sampling.oracle) through the same sampler, selection and GrOpt as the model: what the
+  sampler and the simulator allow, so the gap from it to ``ours`` is the network's.
+- ``ReferenceMethod``: the object's own successful reference grasps replayed: a consistency
+  check of the simulator against the labels (a ceiling only where the labels are FleX's).
 """
 
 from __future__ import annotations
@@ -30,6 +33,24 @@ class ModelMethod:
     def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
         start = time.perf_counter()
         grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed)
+        return Generated(grasps, time.perf_counter() - start)
+
+
+class OracleMethod:
+    uses_cloud = True
+
+    def __init__(self, generator, gropt: bool = False, seed: int = 0, name: str = "oracle"):
+        """``generator``: the GraspGenerator whose sampler, selection and GrOpt settings (and
+        gripper SDF) the oracle borrows; its network is not used."""
+        self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
+
+    def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
+        from vsigd.sampling.oracle import OracleEnergy
+
+        start = time.perf_counter()
+        oracle = OracleEnergy([obj.successful_grasps], self.generator.task.translation_scale)
+        grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed,
+                                            energy_model=oracle)
         return Generated(grasps, time.perf_counter() - start)
 
 

@@ -21,12 +21,18 @@ import numpy as np
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
 BASE_COLUMNS = ["object_id", "category", "method", "setting", "setting_value", "label",
-                "num_grasps", "sr", "emd", "emd_self", "seconds"]
+                "num_grasps", "sr", "emd", "emd_self", "emd_sym", "emd_sym_self",
+                "fail_mm_median", "fail_deg_median", "seconds"]
 
 
 def _mean(values):
     values = [v for v in values if v is not None and np.isfinite(v)]
     return float(np.mean(values)) if values else float("nan")
+
+
+def _median(values):
+    values = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(values)) if values else float("nan")
 
 
 def _std(values):
@@ -51,6 +57,12 @@ def summarize(rows: list[dict]) -> list[dict]:
             "sr_std": _std([m["sr"] for m in members]),
             "emd_mean": _mean([m["emd"] for m in members]),
             "emd_self_mean": _mean([m["emd_self"] for m in members]),
+            "emd_sym_mean": _mean([m.get("emd_sym") for m in members]),
+            "emd_sym_self_mean": _mean([m.get("emd_sym_self") for m in members]),
+            "fail_mm_median": _median([m.get("fail_mm_median") for m in members]),
+            "fail_deg_median": _median([m.get("fail_deg_median") for m in members]),
+            "failures": {k[2:]: int(sum(m.get(k, 0) for m in members))
+                         for k in sorted({k for m in members for k in m if k.startswith("n_")})},
             "seconds_mean": _mean([m["seconds"] for m in members]),
             "seconds_median": float(np.median([m["seconds"] for m in members])),
         })
@@ -93,11 +105,14 @@ def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=
 
 def format_table(groups: list[dict], missing: dict) -> str:
     """A plain-text table of the summary for the terminal and the docs."""
-    lines = [f"{'method':<14} {'cloud':<22} {'objects':>7} {'SR':>6} {'EMD':>6} "
-             f"{'EMD self':>8} {'s/set':>6}"]
+    lines = [f"{'method':<18} {'cloud':<22} {'objects':>7} {'SR':>6} {'EMD':>6} "
+             f"{'EMD self':>8} {'EMD sym':>7} {'fail mm':>7} {'fail deg':>8} {'s/set':>6}"]
     for g in groups:
-        lines.append(f"{g['method']:<14} {g['label']:<22} {g['objects']:>7} {g['sr_mean']:6.3f} "
-                     f"{g['emd_mean']:6.3f} {g['emd_self_mean']:8.3f} {g['seconds_median']:6.2f}")
+        lines.append(f"{g['method']:<18} {g['label']:<22} {g['objects']:>7} {g['sr_mean']:6.3f} "
+                     f"{g['emd_mean']:6.3f} {g['emd_self_mean']:8.3f} "
+                     f"{g.get('emd_sym_mean', float('nan')):7.3f} "
+                     f"{g.get('fail_mm_median', float('nan')):7.1f} "
+                     f"{g.get('fail_deg_median', float('nan')):8.1f} {g['seconds_median']:6.2f}")
     for name, why in missing.items():
-        lines.append(f"{name:<14} not evaluated: {why}")
+        lines.append(f"{name:<18} not evaluated: {why}")
     return "\n".join(lines)

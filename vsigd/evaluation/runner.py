@@ -2,7 +2,9 @@
 
 For each object, every method's grasps for every cloud setting go to the simulator in one
 batch (one convex decomposition per object, all workers busy), then each set is scored by SR
-and by EMD against the object's successful reference grasps (with EMD self as the floor).
+and by EMD against the object's successful reference grasps (with EMD self as the floor), both
+SE(3)-DiF's plain EMD and the one that knows the hand's symmetry (``emd_sym``), and its failed
+grasps by their distance to the nearest successful reference (median mm and degrees).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from tqdm.auto import tqdm
 from vsigd.data.objects import read_object
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.metrics.emd import emd_episodes
+from vsigd.metrics.grasp_distance import nearest_errors
 
 
 @dataclass(frozen=True)
@@ -86,12 +89,19 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
                               "success": s})
             scores = emd_episodes(gen.grasps, obj.successful_grasps,
                                   episodes=emd_episodes_count)
+            sym = emd_episodes(gen.grasps, obj.successful_grasps, episodes=emd_episodes_count,
+                               symmetric=True)
+            failed = gen.grasps[~s.astype(bool)] if n else gen.grasps[:0]
+            mm, deg = nearest_errors(failed, obj.successful_grasps)
             rows.append({
                 "object_id": object_id, "category": obj.category, "method": method.name,
                 "setting": setting.kind, "setting_value": setting.value,
                 "label": setting.label, "num_grasps": n,
                 "sr": float(s.mean()) if n else float("nan"),
                 "emd": scores["emd"], "emd_self": scores["emd_self"],
+                "emd_sym": sym["emd"], "emd_sym_self": sym["emd_self"],
+                "fail_mm_median": float(np.median(mm)) if len(mm) else float("nan"),
+                "fail_deg_median": float(np.median(deg)) if len(deg) else float("nan"),
                 "seconds": gen.seconds,
                 **{f"n_{k}": int((r == k).sum()) for k in np.unique(r)},
             })

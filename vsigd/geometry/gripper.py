@@ -100,32 +100,55 @@ def closing_region_bounds(opening: float = MAX_OPENING) -> np.ndarray:
     )
 
 
+def in_box(points, lo, hi):
+    """Mask (...) of points (..., 3) inside the box [lo, hi], bounds included; numpy or torch."""
+    return ((points >= lo) & (points <= hi)).all(-1)
+
+
 def in_closing_region(points_gripper: np.ndarray, opening: float = MAX_OPENING) -> np.ndarray:
     """Boolean mask of (..., 3) points (gripper frame) inside the region between the fingers."""
-    lo, hi = closing_region_bounds(opening)
-    p = np.asarray(points_gripper)
-    return np.all((p >= lo) & (p <= hi), axis=-1)
+    return in_box(np.asarray(points_gripper), *closing_region_bounds(opening))
 
 
-def points_in_gripper_frame(points_obj: np.ndarray, T_obj_grasp: np.ndarray) -> np.ndarray:
-    """Object-frame points (P, 3) seen from each of N grasps (N, 4, 4) -> (N, P, 3)."""
+def points_in_gripper_frame(points, T_obj_grasp):
+    """Object-frame points (..., P, 3) seen from each of N grasps (..., N, 4, 4) -> (..., N, P, 3),
+    x_g = R^T (x_o - t); numpy arrays or torch tensors, leading dimensions broadcast (e.g. B
+    objects' clouds (B, P, 3) and their grasps (B, N, 4, 4))."""
+    R, t = T_obj_grasp[..., :3, :3], T_obj_grasp[..., :3, 3]
+    return (points[..., None, :, :] - t[..., :, None, :]) @ R  # rows x^T R = (R^T x)^T
+
+
+def points_in_boxes(points: np.ndarray, T_obj_grasp: np.ndarray, lo, hi,
+                    chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (grasp index, point index) of object points (P, 3) that fall inside the box
+    [lo, hi] of the gripper frame at each pose (N, 4, 4), bounds included (``in_box``).
+
+    Computed axis by axis -- the thin y axis of the hand first -- so that only the points still
+    inside are carried on: a few times faster than moving every point into every gripper frame.
+    """
     R = T_obj_grasp[:, :3, :3]
-    t = T_obj_grasp[:, :3, 3]
-    # x_g = R^T (x_o - t)
-    return np.einsum("nji,npj->npi", R, points_obj[None] - t[:, None])
+    offset = np.einsum("gi,gik->gk", T_obj_grasp[:, :3, 3], R)  # the pose's origin, per axis
+    grasp_ids, point_ids = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]  # N = 0
+    for start in range(0, len(T_obj_grasp), chunk):
+        sl = slice(start, start + chunk)
+        c = points @ R[sl, :, 1].T - offset[sl, 1]  # (P, n): gripper y of every point
+        p, g = np.nonzero((c >= lo[1]) & (c <= hi[1]))
+        g = g + start
+        for k in (2, 0):
+            c = np.einsum("pi,pi->p", points[p], R[g, :, k]) - offset[g, k]
+            keep = (c >= lo[k]) & (c <= hi[k])
+            p, g = p[keep], g[keep]
+        grasp_ids.append(g)
+        point_ids.append(p)
+    return np.concatenate(grasp_ids), np.concatenate(point_ids)
 
 
 def closing_region_counts(points_obj: np.ndarray, T_obj_grasp: np.ndarray,
-                          opening: float = MAX_OPENING, chunk: int = 256) -> np.ndarray:
-    """Number of object points inside each grasp's closing region, (N,) int.
-
-    Works in chunks of grasps so that N x P stays small in memory.
-    """
-    counts = np.zeros(len(T_obj_grasp), dtype=np.int64)
-    for start in range(0, len(T_obj_grasp), chunk):
-        local = points_in_gripper_frame(points_obj, T_obj_grasp[start:start + chunk])
-        counts[start:start + chunk] = in_closing_region(local, opening).sum(axis=1)
-    return counts
+                          opening: float = MAX_OPENING) -> np.ndarray:
+    """Number of object points (P, 3) inside each grasp's (N, 4, 4) closing region, (N,) int."""
+    grasp_ids, _ = points_in_boxes(np.asarray(points_obj, dtype=np.float64), T_obj_grasp,
+                                   *closing_region_bounds(opening))
+    return np.bincount(grasp_ids, minlength=len(T_obj_grasp))
 
 
 def surface_points(n: int, seed: int = 0, opening: float = MAX_OPENING) -> np.ndarray:

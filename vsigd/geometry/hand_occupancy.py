@@ -11,6 +11,7 @@ import functools
 import numpy as np
 
 from vsigd.geometry import gripper
+from vsigd.geometry.gripper import points_in_boxes
 
 VOXEL = 0.001  # m: the hand's occupancy grid; a point's test is off by at most 0.9 mm
 
@@ -40,32 +41,6 @@ def hand_occupancy() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         np.maximum.at(leave, ray, hits[:, 2])
         grid |= (z[None] >= enter[:, None]) & (z[None] <= leave[:, None])
     return lo, hi, grid.reshape(shape)
-
-
-def points_in_boxes(points: np.ndarray, T_obj_grasp: np.ndarray, lo, hi,
-                    chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (grasp index, point index) of object points (P, 3) that fall inside the box
-    [lo, hi] of the gripper frame at each pose (N, 4, 4).
-
-    The same rule as vsigd.geometry.gripper.in_closing_region, computed axis by axis -- the
-    thin y axis of the hand first -- so that only the points still inside are carried on: a
-    few times faster than moving every point into every gripper frame.
-    """
-    R = T_obj_grasp[:, :3, :3]
-    offset = np.einsum("gi,gik->gk", T_obj_grasp[:, :3, 3], R)  # the pose's origin, per axis
-    grasp_ids, point_ids = [], []
-    for start in range(0, len(T_obj_grasp), chunk):
-        sl = slice(start, start + chunk)
-        c = points @ R[sl, :, 1].T - offset[sl, 1]  # (P, n): gripper y of every point
-        p, g = np.nonzero((c >= lo[1]) & (c <= hi[1]))
-        g = g + start
-        for k in (2, 0):
-            c = np.einsum("pi,pi->p", points[p], R[g, :, k]) - offset[g, k]
-            keep = (c >= lo[k]) & (c <= hi[k])
-            p, g = p[keep], g[keep]
-        grasp_ids.append(g)
-        point_ids.append(p)
-    return np.concatenate(grasp_ids), np.concatenate(point_ids)
 
 
 def points_inside_hand(points_obj: np.ndarray, T_obj_grasp: np.ndarray,

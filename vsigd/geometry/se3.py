@@ -5,7 +5,8 @@ Conventions:
 - ``exp(xi)`` returns (..., 4, 4) homogeneous transforms; ``log(T)`` inverts it with the
   rotation angle in [0, pi].
 - Perturbations act on the left, in the frame the pose is expressed in:
-  ``H_noisy = exp(eps) @ H`` (the convention of the denoising loss and the sampler).
+  ``H_noisy = exp(eps) @ H`` (the convention of the denoising loss and the sampler; the noise
+  itself is drawn by vsigd.diffusion.lie.perturb).
 
 Float32 and float64 both work; small-angle branches use Taylor series so values and
 gradients stay finite at theta = 0, and the rotation log goes through a quaternion so it
@@ -138,17 +139,6 @@ def inverse(T: torch.Tensor) -> torch.Tensor:
 def transform_points(T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     """Apply (..., 4, 4) transforms to (..., P, 3) points."""
     return points @ T[..., :3, :3].transpose(-1, -2) + T[..., None, :3, 3]
-
-
-def perturb(H: torch.Tensor, sigma, generator: torch.Generator | None = None):
-    """Left-perturb poses with Lie-algebra Gaussian noise: ``exp(eps) @ H``, eps ~ N(0, sigma^2 I).
-
-    ``sigma`` is a scalar or a tensor broadcastable to H's batch shape. Returns (H_noisy, eps).
-    """
-    eps = torch.randn(*H.shape[:-2], 6, dtype=H.dtype, device=H.device, generator=generator)
-    sigma = torch.as_tensor(sigma, dtype=H.dtype, device=H.device)
-    eps = eps * (sigma[..., None] if sigma.ndim else sigma)
-    return exp(eps) @ H, eps
 
 
 def random_rotations(n: int, dtype=torch.float32, device=None, generator=None) -> torch.Tensor:

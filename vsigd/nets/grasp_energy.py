@@ -8,10 +8,14 @@ querying; this module sees the features):
   "input features" c, which keep which gripper point saw what;
 - the noise level (log sigma normalised to [0, 1] over the training range) -> Gaussian Fourier
   features;
-- a feature extractor of ``layers`` fully-connected layers with ReLU, weight normalisation and
-  dropout, entered with [c, noise features], and FiLM-modulated (h <- (1 + gamma) h + beta, from
+- a feature extractor of ``layers`` fully-connected layers with an activation (the paper's
+  ReLU, or a smooth SiLU / Softplus), weight normalisation and dropout, entered with [c, noise features], and FiLM-modulated (h <- (1 + gamma) h + beta, from
   [c, noise features]) at every even layer;
-- an energy head: a two-layer ReLU MLP to a scalar.
+- an energy head: a two-layer MLP to a scalar, with the same activation.
+
+Why a smooth activation: with ReLU the energy is piecewise linear in the features, which are
+bilinear in the query positions, so its score is piecewise constant in the pose and has no
+curvature near a mode for the noise-free steps to settle into.
 """
 
 from __future__ import annotations
@@ -25,7 +29,14 @@ from torch.nn.utils.parametrizations import weight_norm
 
 from vsigd.geometry import gripper
 
-QUERY_POINT_KINDS = ("gripper", "box")
+QUERY_POINT_KINDS = ("gripper", "pads", "box")
+# "pads": a regular grid in the closing region, 5 along the closing axis (both pads' faces, the
+# pinch centre and between), 2 across the finger width and 3 along the approach: the grid
+# steps (2 cm, 1.2 cm, 1.7 cm) are a few plane cells apart, so neighbouring queries read
+# different features, and the pads themselves are always sampled.
+PAD_GRID = (np.linspace(-0.04, 0.04, 5), np.array([-0.006, 0.006]),
+            np.array([0.075, 0.092, 0.109]))
+ACTIVATIONS = {"relu": nn.ReLU, "silu": nn.SiLU, "softplus": nn.Softplus}
 # SE(3)-DiF's 30 query points: a box around the hand centred 0.5 units (6.25 cm) above its base,
 # half-extents (0.7, 0.5, 0.7) units, in its x8 scaled units -> metres here.
 BOX_CENTRE = np.array([0.0, 0.0, 0.5]) / 8
@@ -36,7 +47,9 @@ def gripper_query_points(kind: str = "gripper", num_points: int = 32, seed: int 
     """(P, 3) points in the gripper frame (metres) at which the object's features are read.
 
     "gripper": half on the hand's surface (what it would collide with), half uniform in the
-    closing region (what it would hold). "box": uniform in the box SE(3)-DiF's points span.
+    closing region (what it would hold). "pads": ``num_points`` on the hand's surface and the
+    fixed PAD_GRID (30 points) in the closing region. "box": uniform in the box SE(3)-DiF's
+    points span.
     """
     if kind not in QUERY_POINT_KINDS:
         raise ValueError(f"query points kind must be one of {QUERY_POINT_KINDS}, got {kind!r}")
@@ -45,6 +58,9 @@ def gripper_query_points(kind: str = "gripper", num_points: int = 32, seed: int 
     rng = np.random.default_rng(seed)
     if kind == "box":
         return BOX_CENTRE + rng.uniform(-1, 1, (num_points, 3)) * BOX_HALF_EXTENTS
+    if kind == "pads":
+        grid = np.stack(np.meshgrid(*PAD_GRID, indexing="ij"), -1).reshape(-1, 3)
+        return np.concatenate([gripper.surface_points(num_points, seed=seed), grid])
     on_surface = num_points // 2
     lo, hi = gripper.closing_region_bounds()
     inside = lo + rng.random((num_points - on_surface, 3)) * (hi - lo)
@@ -74,24 +90,27 @@ class GraspEnergyNet(nn.Module):
             (``gripper_query_points``); kept as a buffer so checkpoints carry it.
         positions: the caller appends each query point's normalised coordinates to its shape
             features (vsigd.tasks.grasp_ebm): the plane features are bilinear on a ~5 mm grid,
-            the coordinates locate the hand exactly (measured: learns faster; see
-            docs/grasp_model.md).
+            the coordinates locate the hand exactly.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden: width of the feature extractor; 256 keeps one sampler step for 100 grasps at
             ~10 ms on 2 CPU cores (SE(3)-DiF uses 512 on a GPU).
         layers: fully-connected layers of the feature extractor (the paper's 10).
-        dropout: after every layer while training; SE(3)-DiF's 0.2 learns slower within a CPU
-            budget (measured on ACRONYM's mug, 300 steps: DSM loss 0.661 against 0.636 at 0).
+        dropout: after every layer while training; lighter than SE(3)-DiF's 0.2, for short CPU
+            trainings.
         noise_dim, fourier_scale: the noise level's Gaussian Fourier features; scale 4 spans a
             few periods over the range: enough to tell the levels apart, smooth between them.
         head_hidden: width of the two-layer energy head.
+        activation: "relu" (the paper's), "silu" or "softplus" (smooth: see the module's note).
     """
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
                  positions: bool = True, point_dim: int = 16, hidden: int = 256,
                  layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
-                 fourier_scale: float = 4.0, head_hidden: int = 256):
+                 fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu"):
         super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got "
+                             f"{activation!r}")
         if layers < 2:
             raise ValueError(f"the feature extractor needs at least 2 layers, got {layers}")
         points = gripper_query_points(query_points, num_points, points_seed)
@@ -99,7 +118,7 @@ class GraspEnergyNet(nn.Module):
         self.positions = positions
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         self.noise_features = GaussianFourierFeatures(noise_dim, fourier_scale)
-        cond_dim = num_points * point_dim + noise_dim
+        cond_dim = len(points) * point_dim + noise_dim
         self.layers = nn.ModuleList([weight_norm(nn.Linear(cond_dim, hidden))] + [
             weight_norm(nn.Linear(hidden, hidden)) for _ in range(layers - 1)])
         self.film_layers = list(range(1, layers, 2))  # 0-based: the 2nd, 4th, ... layers
@@ -107,7 +126,8 @@ class GraspEnergyNet(nn.Module):
         nn.init.zeros_(self.film.weight)  # start as the identity modulation
         nn.init.zeros_(self.film.bias)
         self.dropout = nn.Dropout(dropout)
-        self.head = nn.Sequential(nn.Linear(hidden, head_hidden), nn.ReLU(),
+        self.activation = ACTIVATIONS[activation]()
+        self.head = nn.Sequential(nn.Linear(hidden, head_hidden), ACTIVATIONS[activation](),
                                   nn.Linear(head_hidden, 1))
 
     @property
@@ -125,5 +145,5 @@ class GraspEnergyNet(nn.Module):
             if i in self.film_layers:
                 j = self.film_layers.index(i)
                 h = (1 + gammas_betas[2 * j]) * h + gammas_betas[2 * j + 1]
-            h = self.dropout(torch.relu(h))
+            h = self.dropout(self.activation(h))
         return self.head(h).squeeze(-1)

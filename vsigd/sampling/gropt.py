@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from torch import nn
 
 from vsigd.geometry import gripper
 
@@ -45,32 +46,26 @@ class GrOptConfig:
                 raise ValueError(f"gropt: {name} must be positive, got {getattr(self, name)}")
 
 
-def points_in_grasp_frames(T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    """(B, N, 4, 4) T_ctr_grasp, (B, P, 3) centred object points -> (B, N, P, 3) gripper frame."""
-    R, t = T[..., :3, :3], T[..., :3, 3]
-    return (points[:, None] - t[..., None, :]) @ R  # rows x^T R = (R^T x)^T
-
-
-class GrOpt:
+class GrOpt(nn.Module):
     """Callable costs of grasps ``T`` (B, N, 4, 4) for centred object points (B, P, 3).
 
     ``gripper_sdf``: gripper-frame points (..., 3) in metres -> signed distance (...) in metres,
-    e.g. a trained vsigd.nets.gripper_sdf.GripperSDFNet.
+    e.g. a trained vsigd.nets.gripper_sdf.GripperSDFNet. The hand's boxes are buffers, so
+    ``.to(device)`` (or ``.to(dtype)``) moves them with the SDF.
     """
 
     def __init__(self, gripper_sdf, config: GrOptConfig | None = None,
                  translation_scale: float = 8.0):
+        super().__init__()
         self.sdf = gripper_sdf
         self.config = config or GrOptConfig()
         self.s = translation_scale
         lo, hi = np.array(gripper.gripper_mesh().bounds)
-        self.hand_lo = torch.as_tensor(lo, dtype=torch.float32)
-        self.hand_hi = torch.as_tensor(hi, dtype=torch.float32)
-        lo, hi = gripper.closing_region_bounds()
+        near_lo, near_hi = gripper.closing_region_bounds()
         m = self.config.near_margin
-        self.near_lo = torch.as_tensor(lo - m, dtype=torch.float32)
-        self.near_hi = torch.as_tensor(hi + m, dtype=torch.float32)
-        self.pinch = torch.as_tensor(gripper.PINCH_CENTRE, dtype=torch.float32)
+        for name, value in (("hand_lo", lo), ("hand_hi", hi), ("near_lo", near_lo - m),
+                            ("near_hi", near_hi + m), ("pinch", gripper.PINCH_CENTRE)):
+            self.register_buffer(name, torch.as_tensor(value, dtype=torch.float32))
 
     def collision(self, local: torch.Tensor) -> torch.Tensor:
         """(B, N, P, 3) gripper-frame points -> (B, N) collision cost."""
@@ -85,8 +80,8 @@ class GrOpt:
 
     def pinch_cost(self, local: torch.Tensor) -> torch.Tensor:
         """(B, N, P, 3) gripper-frame points -> (B, N) pinch cost."""
-        inside = ((local >= self.near_lo) & (local <= self.near_hi)).all(-1, keepdim=True)
-        inf = torch.tensor(float("inf"))
+        inside = gripper.in_box(local, self.near_lo, self.near_hi)[..., None]
+        inf = torch.tensor(float("inf"), dtype=local.dtype, device=local.device)
         lo = torch.where(inside, local, inf).amin(dim=-2)
         hi = torch.where(inside, local, -inf).amax(dim=-2)
         any_inside = inside.any(dim=-2)  # (B, N, 1)
@@ -94,10 +89,10 @@ class GrOpt:
         return (((centre - self.pinch) * self.s) ** 2).sum(-1)
 
     def costs(self, T: torch.Tensor, points: torch.Tensor) -> dict:
-        local = points_in_grasp_frames(T, points)
+        local = gripper.points_in_gripper_frame(points, T)  # (B, N, P, 3)
         return {"collision": self.collision(local), "pinch": self.pinch_cost(local)}
 
-    def __call__(self, T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    def forward(self, T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         c = self.costs(T, points)
         return (self.config.gamma_collision * c["collision"]
                 + self.config.gamma_pinch * c["pinch"])

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
-from vsigd.diffusion.lie import exp_scaled, lie_score
+from vsigd.diffusion.lie import apply_twist, lie_score
 from vsigd.geometry import gripper, se3
 
 
@@ -31,9 +31,9 @@ from vsigd.geometry import gripper, se3
 class LangevinConfig:
     """The sampler's schedule (scaled units; see vsigd.diffusion.schedule).
 
-    Defaults are measured on this project's models (docs/grasp_model.md, docs/benchmarks.md):
-    fewer levels than the training schedule, each visited briefly, spend the evaluations where
-    they matter.
+    Defaults are chosen for this project's models (each one's reason: docs/grasp_model.md; their
+    cost: docs/benchmarks.md): fewer levels than the training schedule, each visited briefly,
+    spend the evaluations where they matter.
     """
 
     sigma_max: float = 0.74  # the training schedule's top: where the prior's samples live
@@ -44,8 +44,8 @@ class LangevinConfig:
     noise_scale: float = 0.5  # the injected noise is noise_scale * alpha_k z: SE(3)-DiF's 0.5
     final_steps: int = 10  # noise-free steps at sigma_min (GrOpt's stage)
     final_step_scale: float = 2.0  # alpha_f^2 / sigma_min^2 of the noise-free steps: on a
-    # Gaussian of std sigma_min one step lands on its mean; measured on ACRONYM's mug, 2.0 against
-    # 0.5 lifted the simulated success rate from 0.20 to 0.26 with GrOpt (0.18 to 0.20 without)
+    # Gaussian of std sigma_min one step lands on its mean, and GrOpt's costs move the grasp
+    # four times as far per step as at the noisy steps' 0.5
     max_step: float = 0.5  # largest drift per step (scaled units): the prior's samples start
     # far from any data the network has seen, where its score can be arbitrarily large
 
@@ -102,7 +102,9 @@ def langevin_sample(energy_fn, T: torch.Tensor, config: LangevinConfig, translat
     """Run the sampler from initial poses ``T`` (B, N, 4, 4).
 
     ``energy_fn(T, sigma) -> (B, N)``; ``final_cost(T) -> (B, N)`` (e.g. GrOpt) joins the
-    energy in the noise-free steps. Returns (T (B, N, 4, 4), energy at sigma_min (B, N)).
+    energy in the noise-free steps. Returns (T (B, N, 4, 4), the objective the noise-free steps
+    descend at the end: energy at sigma_min, plus the final cost when given (B, N)), so that a
+    ranking by it ranks by what was optimised.
     """
     from tqdm.auto import tqdm
 
@@ -123,6 +125,8 @@ def langevin_sample(energy_fn, T: torch.Tensor, config: LangevinConfig, translat
 
             score, _ = lie_score(total, T, translation_scale)
             delta = _clip(0.5 * alpha2 * score, config.max_step)
-        T = exp_scaled(delta, translation_scale) @ T
+        T = apply_twist(delta, T, translation_scale)
     energy = energy_fn(T, config.sigma_min)
+    if final_cost is not None:
+        energy = energy + final_cost(T)
     return T, energy

@@ -8,8 +8,8 @@ import trimesh
 from vsigd.metrics.surface import chamfer_distance, unidirectional_hausdorff
 from vsigd.shape.reconstruct import SurfaceExtractionError, reconstruct
 
-# Surface samples per mesh for CD/UHD: at 10k points the metric's sampling noise is ~1% of a
-# typical CD on these objects (measured by resampling), well below model differences.
+# Surface samples per mesh for CD/UHD, a common choice: the metric's own sampling noise shrinks as
+# 1 / sqrt(samples), and a rerun with another seed shows it against the differences between models.
 SURFACE_SAMPLES = 10_000
 
 

@@ -1,7 +1,9 @@
 """Settings of the simulated grasp test, each with the reason for its default.
 
-The defaults are the ones validated against ACRONYM's FleX labels; docs/simulator.md holds the
-experiments behind every "measured" below. ``SimConfig.from_any`` accepts ``None`` (the
+The defaults are the ones validated against ACRONYM's FleX labels (the lift protocol's are
+not; no labels of its kind are at hand); docs/simulator.md ("What was tried") holds the
+experiments behind every "measured" below, measured on earlier code; one setting is
+re-measured today with ``python -m vsigd simulate --grasps ... --set name=value``. ``SimConfig.from_any`` accepts ``None`` (the
 defaults), a SimConfig or a dict of overrides, and names any key it does not know.
 """
 
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 
 COLLISION_SHAPES = ("shell", "coacd", "hull")
 ROTATION_AXES = ("x", "y", "z")
+PROTOCOLS = ("shake", "lift")
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,12 @@ class SimConfig:
     finger_mass: float = 0.1  # kg, panda.urdf's finger links
     close_time: float = 1.0  # s allowed for closing; 0.8 s covers the full 4 cm stroke
 
+    # --- what follows the closing --------------------------------------------------------------
+    # "shake": ACRONYM's FleX test below (validated against its labels, the default); "lift":
+    # SE(3)-DiffusionFields' Isaac Gym test (isaac_evaluation/grasp_quality_evaluation/
+    # grasps_sucess.py): the grip force ramped up, the hand lifted, the object's distance judged
+    protocol: str = "shake"
+
     # --- shaking along the approach axis, then rotating about a gripper axis ------------------
     # no gravity, a kinematic hand, a free object: the test of ACRONYM's FleX simulation
     shake_amplitude: float = 0.01  # m
@@ -67,6 +76,35 @@ class SimConfig:
     rotation_angle: float = 0.4  # rad each way; measured: 0.2 to 0.6 within 0.02 of each other
     rotation_time: float = 0.5  # s for the there-and-back swing
 
+    # --- lifting against gravity (protocol "lift"; the closing above is unchanged) -------------
+    # SE(3)-DiF's test, from its source: 250 Hz; squeeze 300 steps (1.2 s) at 0.6 N per finger;
+    # ramp the effort by 1 N a step for 100 steps (0.4 s) to ~100 N; lift the hand toward
+    # z = 2 m (~1.1 m up) for 300 steps, 5% of the remaining way a step (by its attractor's
+    # stiffness and damping, we estimate ~5 m/s at first);
+    # success when the hand's origin is within 0.3 m of the object's origin at the end. Its
+    # object is spawned upright (identity rotation), its world's gravity is along -z.
+    lift_gravity: float = 9.81  # m/s^2 along the object frame's -z (the object stands as its
+    # mesh is modelled, as ACRONYM's and SE(3)-DiF's objects do), switched on once closed.
+    # Note: SE(3)-DiF's SimpleObject defaults to disable_gravity=True and its grasp test does
+    # not override it, so its object is weightless; 0 here reproduces that literally
+    lift_finger_force_per_kg: float = 600.0  # N per finger per kg of object at the end of the
+    # ramp: twice the closing force. SE(3)-DiF ramps a fixed 0.6 N up to ~100 N; measured on 8
+    # mug grasps that hold at the closing force: at 100 N the pads push through the 13 g mug's
+    # 3 mm wall and all 8 drop (7 without gravity too), at 4x the closing force 1, at 2x none
+    lift_ramp_time: float = 0.15  # s, the hand held still while the force ramps linearly;
+    # this project's choice (SE(3)-DiF: 0.4 s): shorter keeps the lift no longer in simulated
+    # time than the shake; contacts in Bullet are rigid, a 0.15 s ramp (18 steps) is gradual
+    lift_distance: float = 0.4  # m up; this project's choice: more than lift_drop_distance, so
+    # an object the hand leaves behind fails even without gravity (SE(3)-DiF lifts ~1.1 m)
+    lift_speed: float = 1.0  # m/s mean; the velocity is a half sine (starts and stops without
+    # a jolt, peak 1.6 m/s and 12 m/s^2 at the defaults); this project's choice: SE(3)-DiF's
+    # attractor starts at several m/s within a few ms, an impulse a 0.4 s lift does not need
+    lift_hold_time: float = 0.1  # s held at the top before the verdict; this project's choice
+    # (SE(3)-DiF's hand creeps toward its goal for its last ~0.6 s)
+    lift_drop_distance: float = 0.3  # m, SE(3)-DiF's threshold: success when the object's
+    # centre of mass ends within this of where the hand held it after closing (in the hand's
+    # frame); an object farther away at any step is "dropped" at once: nothing is below it
+
     # --- verdicts ---------------------------------------------------------------------------
     blow_up_speed: float = 20.0  # m/s; a 4 cm stroke cannot throw an object this fast
 
@@ -74,6 +112,8 @@ class SimConfig:
         if self.collision_shape not in COLLISION_SHAPES:
             raise ValueError(f"SimConfig.collision_shape: {self.collision_shape!r} is not one of "
                              f"{COLLISION_SHAPES}")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"SimConfig.protocol: {self.protocol!r} is not one of {PROTOCOLS}")
         if self.rotation_axis not in ROTATION_AXES:
             raise ValueError(f"SimConfig.rotation_axis: {self.rotation_axis!r} is not one of "
                              f"{ROTATION_AXES}")
@@ -88,7 +128,7 @@ class SimConfig:
         for name in ("density", "time_step", "solver_iterations", "finger_speed",
                      "finger_force_per_kg", "finger_mass", "close_time", "shake_frequency",
                      "rotation_time", "surface_sample_spacing", "blow_up_speed", "shell_depth",
-                     "shell_max_faces"):
+                     "shell_max_faces", "lift_speed", "lift_drop_distance"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SimConfig.{name}: must be positive, got {getattr(self, name)}")
 

@@ -53,8 +53,8 @@ def rounded_hull(vertices: np.ndarray, radius: float, margin: float) -> np.ndarr
     pybullet grows every convex shape by its margin. The hull is shrunk by radius + margin and
     grown back by ``radius`` along the 26 directions of a 3 x 3 x 3 grid: faces near an axis
     (all of the finger's pad and sides) stay flat and in place, edges and corners are rounded,
-    and the hull keeps about a hundred vertices (measured: 42 icosphere directions cost the
-    mug's steps 45% more time).
+    and the hull keeps about a hundred vertices (more directions cost the mug's steps more
+    time).
     """
     core = shrink_hull(vertices, radius + margin)
     if radius <= 0:

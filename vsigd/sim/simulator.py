@@ -27,8 +27,16 @@ from vsigd.sim.objects import ObjectModel, object_model
 from vsigd.sim.precheck import Precheck
 from vsigd.sim.world import GraspWorld
 
-REASONS = ("success", "initial_collision", "lost_closing", "lost_shaking", "blew_up")
-BLOCK = 32  # grasps per fresh world; measured: building one costs ~0.1 s, a grasp ~0.05 s
+# empty: no object surface between the open pads on the exact mesh, so no physics was run;
+# slipped: the object was between them and got away while closing; lost_shaking (protocol
+# "shake"): shaken out; dropped (protocol "lift"): farther than lift_drop_distance from where
+# the hand held it.
+REASONS = ("success", "initial_collision", "empty", "slipped", "lost_shaking", "dropped",
+           "blew_up")
+# the reasons each protocol can give, the keys of SimResult.counts()
+PROTOCOL_REASONS = {"shake": tuple(r for r in REASONS if r != "dropped"),
+                    "lift": tuple(r for r in REASONS if r != "lost_shaking")}
+BLOCK = 32  # grasps per fresh world: building one is cheap next to 32 grasps
 
 
 @dataclass
@@ -36,7 +44,8 @@ class SimResult:
     success: np.ndarray  # (N,) bool
     reason: np.ndarray  # (N,) str, one of REASONS
     object_motion_closing: np.ndarray  # (N,) rad the object turned in the hand while closing
-    object_motion_shaking: np.ndarray  # (N,) rad it turned while shaking (NaN: not held)
+    object_motion_shaking: np.ndarray  # (N,) rad it turned while shaking (lift: while the grip
+    # ramped and the hand lifted and held) (NaN: not held)
     timings: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
 
@@ -45,7 +54,9 @@ class SimResult:
         return float(self.success.mean()) if self.success.size else float("nan")
 
     def counts(self) -> dict:
-        return {r: int((self.reason == r).sum()) for r in REASONS}
+        """Grasps per reason, for every reason the config's protocol can give."""
+        reasons = PROTOCOL_REASONS.get(self.config.get("protocol", "shake"), REASONS)
+        return {r: int((self.reason == r).sum()) for r in reasons}
 
     def to_dict(self) -> dict:
         return {"grasps": int(self.success.size), "success_rate": self.success_rate,
@@ -77,7 +88,7 @@ def _run_block(grasps: np.ndarray) -> tuple[list, float]:
             if collide:
                 verdicts.append(("initial_collision", False, nan, nan))
             elif count == 0:
-                verdicts.append(("lost_closing", False, nan, nan))  # closing on nothing
+                verdicts.append(("empty", False, nan, nan))  # closing on nothing
             else:
                 if world is None:
                     world = GraspWorld(_worker["model"], _worker["pieces"], _worker["config"])

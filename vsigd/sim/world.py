@@ -7,9 +7,16 @@ the scripted pose and velocity, so contacts cannot push it. Its fingers are pris
 coupled like the Panda's, driven at ``finger_speed`` under a force limit. The object is a free
 body without gravity, as in ACRONYM's FleX test.
 
-The test: close (until the fingers stop or meet), then shake along the approach axis, then swing
-about a gripper axis through the pinch centre. The object is held when it touches both fingers
-after closing and again at the end.
+The test (``config.protocol``): close (until the fingers stop or meet), then
+
+- "shake" (ACRONYM's FleX test): shake along the approach axis, then swing about a gripper axis
+  through the pinch centre. The object is held when it touches both fingers after closing and
+  again at the end.
+- "lift" (SE(3)-DiffusionFields' Isaac Gym test): switch gravity on along the object frame's -z
+  (the object stands as modelled), ramp the grip force up with the hand still, lift the hand
+  along the object frame's +z, hold. The object is held when it touches both fingers after
+  closing and its centre of mass ends within ``lift_drop_distance`` of where the hand held it
+  (measured in the hand's frame); else it is "dropped".
 """
 
 from __future__ import annotations
@@ -58,9 +65,13 @@ with _quiet(1, 2):  # errors still surface: an ImportError is raised after the b
     from pybullet_utils.bullet_client import BulletClient
 
 HAND_MASS = 0.81  # kg, panda.urdf's panda_hand (moot for a kinematic hand; keeps it well posed)
-PALM_SLABS = 4  # measured: cuts the palm's contact cost on the mug from ~100 to ~40 us a step
-# m, how far apart Bullet still keeps contact points (its default 0.02); measured: 0.002 cuts a
-# closed grasp's contact points from ~13 to ~4 and the step time by a third
+# kg, the hand's base while lifting: between the resets that make it kinematic the hand is a
+# dynamic body, and the object's weight pushes it along, so an object of mass m creeps at about
+# m / (m + M) x g x time_step per step
+LIFT_HAND_MASS = 1000.0
+PALM_SLABS = 4  # smaller convex pieces make cheaper palm contacts
+# m, how far apart Bullet still keeps contact points (its default 0.02): 0.002 keeps fewer
+# contact points per closed grasp and a shorter step
 CONTACT_BREAKING = 0.002
 LINK_MARGIN = 0.001  # m, pybullet's convex margin on multibody links (changeDynamics ignores it)
 GEAR_FORCE = 1000.0  # N, the finger coupling is far stiffer than any finger force
@@ -75,10 +86,11 @@ AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
 
 @dataclass
 class Outcome:
-    reason: str  # success, lost_closing, lost_shaking, blew_up
+    reason: str  # success, slipped, lost_shaking (shake), dropped (lift), blew_up
     steps: int
     object_motion_closing: float  # rad the object turned in the hand while closing
-    object_motion_shaking: float  # rad it turned while shaking and swinging (NaN: not held)
+    object_motion_shaking: float  # rad it turned while shaking and swinging, or while the grip
+    # ramped and the hand lifted and held (lift) (NaN: not held)
 
 
 def _quat(R: np.ndarray) -> list[float]:
@@ -114,7 +126,8 @@ class GraspWorld:
                                                        fileName=str(Path(tmp) / "object.obj"))
         self.object = None
         self.gear = None
-        self.motion = self._hand_motion()
+        self.motion = self._hand_motion() if config.protocol == "shake" else []
+        self.lift_profile = self._lift_profile() if config.protocol == "lift" else []
 
     def close(self):
         self.bullet.disconnect()
@@ -150,6 +163,9 @@ class GraspWorld:
                              spinningFriction=c.torsional_friction)
         # a call of its own: pybullet drops the other settings of a call that sets the margin
         b.changeDynamics(self.hand, -1, collisionMargin=c.collision_margin)
+        info = b.getDynamicsInfo(self.hand, -1)
+        self.hand_dynamics = {"mass": info[0], "localInertiaDiagonal": info[2]}
+        self.hand_heavy = False
 
     def _reset_hand(self):
         """Open the hand at the identity and couple its fingers afresh.
@@ -159,6 +175,9 @@ class GraspWorld:
         """
         b, c = self.bullet, self.config
         self._set_hand(*REST)
+        if self.hand_heavy:  # after a lift: the closing as in "shake"
+            b.changeDynamics(self.hand, -1, **self.hand_dynamics)
+            self.hand_heavy = False
         for j in (0, 1):
             b.resetJointState(self.hand, j, 0.0, 0.0)
         if self.gear is not None:
@@ -239,6 +258,28 @@ class GraspWorld:
             steps.append((origin.tolist(), rot.as_quat().tolist(), v.tolist(), w.tolist()))
         return steps
 
+    def _lift_profile(self) -> list[tuple[float, float]]:
+        """Per lift step: how far up the hand is at the step's start and how fast it moves
+        during it (a half sine, summing to ``lift_distance``).
+
+        Each position is where the last step's velocity took the hand, so the resets never
+        jump it: a jump along the closing axis parts a pad from the object for a step, and a
+        finger pushing with a fixed effort into nothing is thrown shut.
+        """
+        c = self.config
+        n = int(round(c.lift_distance / c.lift_speed / c.time_step))
+        if n == 0:
+            return []
+        v = np.sin(np.pi * (np.arange(n) + 0.5) / n)
+        v *= c.lift_distance / (v.sum() * c.time_step)
+        s = np.concatenate([[0.0], np.cumsum(v * c.time_step)[:-1]])
+        return list(zip(s.tolist(), v.tolist(), strict=True))
+
+    def _push_fingers(self, force: float):
+        """Both fingers closing with a fixed effort for the next step (pybullet clears it)."""
+        for j in (0, 1):
+            self.bullet.setJointMotorControl2(self.hand, j, pybullet.TORQUE_CONTROL, force=force)
+
     def safe_run(self, T_obj_grasp: np.ndarray) -> Outcome:
         """``run``, with an engine error or a non-finite state recorded as "blew_up"."""
         try:
@@ -250,7 +291,8 @@ class GraspWorld:
         b, c = self.bullet, self.config
         nan = float("nan")
         self._reset_hand()
-        self._spawn_object(invert(T_obj_grasp))
+        T_world_obj = invert(T_obj_grasp)
+        self._spawn_object(T_world_obj)
         start = self._object_pose()
         steps, still = 0, 0
         for _ in range(int(round(c.close_time / c.time_step))):
@@ -268,7 +310,9 @@ class GraspWorld:
         closed = self._object_pose()
         motion_closing = _rotation_angle(start, closed)
         if not self.held():
-            return Outcome("lost_closing", steps, motion_closing, nan)
+            return Outcome("slipped", steps, motion_closing, nan)
+        if c.protocol == "lift":
+            return self._lift(T_world_obj[:3, 2], closed, steps, motion_closing)
         free_steps = 0
         for pose in self.motion:
             self._set_hand(*pose)
@@ -281,5 +325,56 @@ class GraspWorld:
                 return Outcome("lost_shaking", steps, motion_closing, nan)
         if not self.held():
             return Outcome("lost_shaking", steps, motion_closing, nan)
+        return Outcome("success", steps, motion_closing,
+                       _rotation_angle(closed, self._object_pose()))
+
+    def _lift(self, up: np.ndarray, closed: np.ndarray, steps: int,
+              motion_closing: float) -> Outcome:
+        """Gravity on along -``up``, the grip ramped up with the hand still, the hand lifted
+        along ``up`` and held; the verdict on how far the object's centre of mass ends from
+        where the hand held it after closing."""
+        b, c = self.bullet, self.config
+        nan = float("nan")
+        # gravity is the object's weight as an external force: a world gravity would also pull
+        # the hand, a dynamic body between the resets that make it kinematic, and the contacts
+        # would see the two fall together
+        weight = (-c.lift_gravity * self.model.mass * up).tolist()
+        b.changeDynamics(self.hand, -1, mass=LIFT_HAND_MASS)
+        self.hand_heavy = True
+        held_at = closed[:3, 3]  # the centre of mass in the hand's frame (the hand is at rest)
+        start_force = self.finger_force
+        end_force = max(self.finger_force, c.lift_finger_force_per_kg * self.model.mass)
+        n_ramp = int(round(c.lift_ramp_time / c.time_step))
+        n_hold = int(round(c.lift_hold_time / c.time_step))
+        top = c.lift_distance if self.lift_profile else 0.0
+        plan = [(0.0, 0.0, start_force + (end_force - start_force) * (k + 1) / n_ramp)
+                for k in range(n_ramp)]
+        plan += [(s, v, end_force) for s, v in self.lift_profile]
+        plan += [(top, 0.0, end_force)] * n_hold
+        # from here the fingers push with a fixed effort, as SE(3)-DiF's do (DOF_MODE_EFFORT):
+        # the closing's velocity motor at ~100 N sinks the fingers into a 13 g cube
+        # until it squirts out; _reset_hand turns the motor back on for the next grasp
+        for j in (0, 1):
+            b.setJointMotorControl2(self.hand, j, pybullet.VELOCITY_CONTROL, force=0.0)
+        pos = held_at.tolist()
+        for s, v, f in plan:
+            self._push_fingers(f)
+            b.applyExternalForce(self.object, -1, weight, pos, pybullet.WORLD_FRAME)
+            self._set_hand((s * up).tolist(), [0.0, 0.0, 0.0, 1.0], (v * up).tolist(),
+                           [0.0, 0.0, 0.0])
+            b.stepSimulation()
+            steps += 1
+            if self._blown_up():
+                return Outcome("blew_up", steps, motion_closing, nan)
+            joints = b.getJointStates(self.hand, [0, 1])
+            if joints[0][0] + joints[1][0] >= gripper.MAX_OPENING:
+                # the pads met: nothing is between them, and pushing with a fixed effort the
+                # fingers would fly on through each other; park them where they meet
+                for j in (0, 1):
+                    b.resetJointState(self.hand, j, gripper.MAX_OPENING / 2, 0.0)
+            pos, _ = b.getBasePositionAndOrientation(self.object)
+            hand = (s + v * c.time_step) * up  # where the step's velocity took the hand
+            if np.linalg.norm(np.asarray(pos) - hand - held_at) > c.lift_drop_distance:
+                return Outcome("dropped", steps, motion_closing, nan)
         return Outcome("success", steps, motion_closing,
                        _rotation_angle(closed, self._object_pose()))

@@ -13,6 +13,7 @@ STAGE_TASKS = {
     "shape_vae": "vsigd.tasks.shape_vae:ShapeVAETask",
     "gripper_sdf": "vsigd.tasks.gripper_sdf:GripperSDFTask",
     "grasp_ebm": "vsigd.tasks.grasp_ebm:GraspEBMTask",
+    "grasp_critic": "vsigd.tasks.grasp_critic:GraspCriticTask",
 }
 
 

@@ -15,26 +15,21 @@ The checkpoint carries the shape model itself, so inference needs only this one 
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 import torch
-from torch import nn
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from vsigd.diffusion.dsm import WEIGHTINGS, dsm_loss
 from vsigd.diffusion.lie import TRANSLATION_SCALE
 from vsigd.diffusion.schedule import SIGMA_MAX, SIGMA_MIN, NoiseSchedule
-from vsigd.geometry import se3
-from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
+from vsigd.nets.conditioned_energy import ConditionedEnergy
 from vsigd.nets.grasp_energy import GraspEnergyNet
-from vsigd.sampling.gropt import GrOpt, GrOptConfig
-from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import SelectionConfig, select
+from vsigd.sampling.gropt import GrOptConfig
+from vsigd.sampling.grasp_sampler import sample_grasps
+from vsigd.sampling.langevin import LangevinConfig
+from vsigd.sampling.selection import SelectionConfig
 from vsigd.tasks.base import BaseTask
-
-# Clouds bigger than this are subsampled before encoding: the encoder trains on at most 2048
-# points (configs/grasp_ebm.yaml) and pools per cell, so more points add time, not information.
-MAX_ENCODER_POINTS = 2048
+from vsigd.tasks.shape_conditioning import build_module, load_shape_model
 
 
 class GraspEBMTask(BaseTask):
@@ -48,7 +43,7 @@ class GraspEBMTask(BaseTask):
                  translation_scale: float = TRANSLATION_SCALE,
                  weighting: str = "sigma", sampler: LangevinConfig | None = None,
                  gropt: GrOptConfig | None = None, selection: SelectionConfig | None = None,
-                 lr: float = 1e-3, weight_decay: float = 0.0,
+                 ema_decay: float = 0.0, lr: float = 1e-3, weight_decay: float = 0.0,
                  lr_schedule: str = "cosine", warmup_steps: int = 100):
         """
         Args:
@@ -63,15 +58,18 @@ class GraspEBMTask(BaseTask):
             translation_scale: scaled units per metre of the Lie algebra (SE(3)-DiF's 8).
             weighting: "sigma" or "none" (vsigd.diffusion.dsm).
             sampler, gropt, selection: the defaults for sampling with this model.
+            ema_decay: keep an exponential moving average of the energy network's weights
+                (``torch.optim.swa_utils``), updated every step, for validation and sampling;
+                0 samples with the raw weights.
         """
         super().__init__(lr, weight_decay, lr_schedule, warmup_steps)
         if weighting not in WEIGHTINGS:
             raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
         self.save_hyperparameters()
         if shape_config is not None:
-            shape_net = _build_module(shape_config)
+            shape_net = build_module(shape_config)
         elif shape_ckpt:
-            shape_net, shape_config = _load_shape_model(shape_ckpt)
+            shape_net, shape_config = load_shape_model(shape_ckpt)
         else:
             raise ValueError("GraspEBMTask needs a trained shape model: set "
                              "model.init_args.shape_ckpt to a ShapeVAE checkpoint "
@@ -81,10 +79,16 @@ class GraspEBMTask(BaseTask):
         self.finetune_shape = finetune_shape
         self.shape_net.requires_grad_(finetune_shape)
         self.net = net
-        with torch.no_grad():  # fixes the lazy per-point map's input width to the shape model's
-            width = shape_net.feature_dim + (3 if net.positions else 0)
-            self.net(torch.zeros(1, net.num_points, width), torch.zeros(1))
         self.schedule = NoiseSchedule(sigma_min, sigma_max, num_levels, level_power)
+        with torch.no_grad():  # fixes the lazy per-point map's input width to the shape model's
+            width = self.conditioned_energy().input_width
+            self.net(torch.zeros(1, net.num_points, width), torch.zeros(1))
+        if not 0 <= ema_decay < 1:
+            raise ValueError(f"ema_decay must be in [0, 1), got {ema_decay}")
+        self.ema = (AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(ema_decay),
+                                  use_buffers=True) if ema_decay > 0 else None)
+        if self.ema is not None:
+            self.ema.requires_grad_(False)  # averaged, never optimised
         self.translation_scale = translation_scale
         self.weighting = weighting
         self.sampler = sampler or LangevinConfig()
@@ -102,39 +106,39 @@ class GraspEBMTask(BaseTask):
         if self.shape_config is not None:  # the weights are in the state dict
             checkpoint["hyper_parameters"]["shape_config"] = self.shape_config
 
-    # --- the conditioned energy ----------------------------------------------------------------
+    # --- the conditioned energy (vsigd.nets.conditioned_energy) -------------------------------
 
-    def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
-        """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
-        with torch.set_grad_enabled(self.finetune_shape and torch.is_grad_enabled()):
-            return self.shape_net.decode(self.shape_net.encode(points_norm).mu)
+    def conditioned_energy(self, averaged: bool = False) -> ConditionedEnergy:
+        """E(T, sigma | object) over this task's networks; ``averaged``: with the EMA weights
+        (when the task keeps them)."""
+        net = self.ema.module if averaged and self.ema is not None else self.net
+        return ConditionedEnergy(self.shape_net, net, self.schedule, self.finetune_shape)
 
-    def energy(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor, sigma) -> torch.Tensor:
-        """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N).
-
-        E = E_theta / sigma (NCSNv2's output scaling, Song & Ermon 2020): the target score is
-        ~ z / sigma, so the network's own gradient stays O(1) at every level instead of
-        spanning the schedule's 230x range (measured: unscaled, 500 steps on ACRONYM's mug left
-        the score at 0.3% of the target's size at sigma = 0.005).
-        """
-        B, N = T_ctr_grasp.shape[:2]
-        queries = se3.transform_points(T_ctr_grasp, self.net.points_gripper)  # (B, N, P, 3) m
-        queries = queries / scale.view(B, 1, 1, 1)
-        features = self.shape_net.features(code, queries.reshape(B, -1, 3))
-        features = features.view(B, N, self.net.num_points, -1)
-        if self.net.positions:
-            features = torch.cat([queries, features], dim=-1)
-        sigma = torch.as_tensor(sigma, dtype=queries.dtype, device=queries.device)
-        energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
-        return energy / sigma
+    def on_train_batch_end(self, outputs, batch, batch_idx):
+        if self.ema is not None:
+            self.ema.update_parameters(self.net)
 
     # --- training --------------------------------------------------------------------------------
 
-    def _loss(self, batch, generator=None):
-        code = self.encode(batch["points"])
-        return dsm_loss(lambda T, s: self.energy(code, T, batch["scale"], s),
+    def _loss(self, batch, generator=None, averaged: bool = False, sigma=None):
+        energy = self.conditioned_energy(averaged)
+        code = energy.encode(batch["points"])
+        return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s),
                         batch["T_ctr_grasp"], self.schedule, self.translation_scale,
-                        self.weighting, generator=generator)
+                        self.weighting, generator=generator, sigma=sigma)
+
+    def dsm_by_level(self, batch, sigmas, seed: int = 0) -> list[dict]:
+        """The DSM loss of one batch at each fixed level, against a zero score's: where the
+        model learned the score and where it did not (benchmarks/dsm_by_level.py)."""
+        out = []
+        with torch.inference_mode(False), torch.enable_grad():
+            batch = {k: v.clone() if torch.is_tensor(v) else v for k, v in batch.items()}
+            for sigma in sigmas:
+                r = self._loss(batch, torch.Generator().manual_seed(seed), averaged=True,
+                               sigma=float(sigma))
+                out.append({"sigma": float(sigma), "loss": float(r["loss"]),
+                            "zero_score_loss": float(r["zero_score_loss"])})
+        return out
 
     def training_step(self, batch, batch_idx):
         out = self._loss(batch)
@@ -149,7 +153,7 @@ class GraspEBMTask(BaseTask):
         with torch.inference_mode(False), torch.enable_grad():
             batch = {k: v.clone() if torch.is_tensor(v) else v for k, v in batch.items()}
             generator = torch.Generator().manual_seed(batch_idx)
-            out = self._loss(batch, generator)
+            out = self._loss(batch, generator, averaged=True)
         n = batch["T_ctr_grasp"].shape[:2].numel()
         self.log_dict({f"{prefix}/dsm_loss": out["loss"].detach(),
                        f"{prefix}/score_l1": out["score_l1"]}, batch_size=n, sync_dist=True,
@@ -166,84 +170,24 @@ class GraspEBMTask(BaseTask):
     @torch.no_grad()
     def sample_grasps(self, clouds: list[np.ndarray], num: int, gripper_sdf=None,
                       sampler: LangevinConfig | None = None, gropt: GrOptConfig | None = None,
-                      selection: SelectionConfig | None = None, seed: int = 0,
-                      progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame).
+                      selection: SelectionConfig | None = None, critic=None, seed: int = 0,
+                      progress: bool = False, energy_model=None) -> tuple[np.ndarray, np.ndarray]:
+        """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame),
+        with the EMA weights when kept, through vsigd.sampling.grasp_sampler.
 
         ``gripper_sdf`` (e.g. a trained GripperSDFNet) switches GrOpt on in the noise-free
-        steps; ``selection`` (vsigd.sampling.selection) samples more and keeps the ones the
-        cloud does not rule out. Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
-        energies (B, num)), each object's grasps best first.
+        steps; ``selection`` samples more and keeps the ones the cloud does not rule out;
+        ``critic`` ranks them; ``energy_model`` replaces this task's energy (the oracle).
+        Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
+        scores (B, num)), each object's grasps best first (feasible ones first).
         """
         was_training = self.training
         self.eval()
         try:
-            selection = selection or self.selection
-            T, energy = self._sample(clouds, num * selection.oversample, gripper_sdf,
-                                     sampler or self.sampler, gropt or self.gropt, seed, progress)
-            if selection.oversample == 1:
-                return T, energy
-            picked = [select(c, t, e, num, selection)[:2]
-                      for c, t, e in zip(clouds, T, energy, strict=True)]
-            return np.stack([p[0] for p in picked]), np.stack([p[1] for p in picked])
+            energy_model = energy_model or self.conditioned_energy(averaged=True)
+            return sample_grasps(energy_model, clouds, num,
+                                 sampler or self.sampler, self.translation_scale, gripper_sdf,
+                                 gropt or self.gropt, selection or self.selection, critic,
+                                 seed, self.device, progress)
         finally:
             self.train(was_training)
-
-    def _sample(self, clouds, num, gripper_sdf, sampler, gropt, seed, progress):
-        rng = np.random.default_rng(seed)
-        generator = torch.Generator().manual_seed(seed)
-        device = self.device
-
-        def subset(points, n, replace=False):
-            if len(points) <= n and not replace:
-                return points
-            return points[rng.choice(len(points), n, replace=len(points) < n)]
-
-        norms = [Normalization.fit(c) for c in clouds]
-        codes = [self.encode(torch.as_tensor(n.to_normalized(subset(c, MAX_ENCODER_POINTS)),
-                                             dtype=torch.float32, device=device)[None])
-                 for c, n in zip(clouds, norms, strict=True)]
-        code = torch.cat(codes)
-        scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
-        T0 = sample_prior(len(clouds), num, scale.cpu() / RADIUS_MARGIN, generator).to(device)
-        final_cost = None
-        if gripper_sdf is not None:
-            points_ctr = torch.as_tensor(np.stack([subset(c, gropt.num_points, replace=True)
-                                                   - n.center for c, n in zip(clouds, norms,
-                                                                               strict=True)]),
-                                         dtype=torch.float32, device=device)
-            costs = GrOpt(gripper_sdf, gropt, self.translation_scale)
-
-            def final_cost(T):
-                return costs(T, points_ctr)
-
-        T, energy = langevin_sample(lambda T, s: self.energy(code, T, scale, s), T0, sampler,
-                                    self.translation_scale, final_cost, generator, progress)
-        order = energy.argsort(dim=1)
-        T = torch.take_along_dim(T, order[..., None, None], dim=1).double().cpu().numpy()
-        energy = torch.take_along_dim(energy, order, dim=1).double().cpu().numpy()
-        for b, n in enumerate(norms):
-            T[b, :, :3, 3] += n.center
-        return T, energy
-
-
-def _build_module(config: dict) -> nn.Module:
-    """An nn.Module from {class_path, init_args} (the form LightningCLI records networks in)."""
-    try:
-        module, name = config["class_path"].rsplit(".", 1)
-        cls = getattr(importlib.import_module(module), name)
-    except (KeyError, ValueError, ImportError, AttributeError) as e:
-        raise ValueError(f"shape_config {config!r} does not name an importable class "
-                         f"({e})") from e
-    return cls(**config.get("init_args", {}))
-
-
-def _load_shape_model(path) -> tuple[nn.Module, dict | None]:
-    """The network of a ShapeVAE checkpoint and its {class_path, init_args} when recorded."""
-    from vsigd.tasks.checkpoints import load_task
-
-    net = load_task(path, "shape_vae").net
-    hparams = torch.load(path, map_location="cpu", weights_only=False,
-                         mmap=True).get("hyper_parameters", {})
-    config = hparams.get("net")
-    return net, dict(config) if isinstance(config, dict) else None

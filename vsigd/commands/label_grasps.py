@@ -1,0 +1,163 @@
+"""``python -m vsigd label-grasps``: simulator-labelled extra grasps for the grasp critic.
+
+    python -m vsigd label-grasps --data data/demo --split train --per-object 64 \\
+        [--generator runs/grasp_ebm/checkpoints/last.ckpt] --workers 2 \\
+        --out data/demo/extra_labels.h5
+
+For each object of the split, ``--per-object`` candidates: near misses of its successful grasps
+(moved 5-25 mm and up to 10 deg, vsigd.data.critic_data.near_misses) and, with ``--generator``,
+that GraspEBM's own samples for the object's cloud (``--generator-fraction`` of them): the
+failures a critic must learn to rank below the model's good grasps. Each is labelled by the
+grasp simulator (vsigd.sim.GraspSimulator, the evaluation's). The file is rewritten atomically
+after every object, so a killed run loses at most the object in flight, and a rerun with the
+same settings skips the objects already labelled. Train the critic with
+``data.init_args.extra_labels=<file>`` (configs/grasp_critic.yaml).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+# The generator sees the stored fixed 1024-point subset: the cloud size the evaluation uses by
+# default, so its samples are the ones the critic will rank.
+GENERATOR_POINTS = 1024
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m vsigd label-grasps", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, help="dataset folder from `python -m data_prep build`")
+    p.add_argument("--split", default="train", choices=("train", "val", "test"))
+    p.add_argument("--per-object", type=int, default=64,
+                   help="candidates per object (default 64)")
+    p.add_argument("--generator", default=None,
+                   help="a GraspEBM checkpoint whose samples are labelled too")
+    p.add_argument("--generator-fraction", type=float, default=0.5,
+                   help="share of the candidates sampled by --generator (default 0.5)")
+    p.add_argument("--workers", type=int, default=1, help="simulator worker processes")
+    p.add_argument("--out", required=True, help="the .h5 file to write (and resume)")
+    p.add_argument("--limit", type=int, default=None, help="only the first N objects")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def check_args(args):
+    if args.per_object < 1:
+        raise ValueError(f"--per-object must be at least 1, got {args.per_object}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    if not 0 <= args.generator_fraction <= 1:
+        raise ValueError(f"--generator-fraction must be in [0, 1], got "
+                         f"{args.generator_fraction}")
+    if args.generator and not Path(args.generator).is_file():
+        raise FileNotFoundError(f"--generator {args.generator} does not exist")
+
+
+def settings_of(args, manifest: dict) -> dict:
+    """What a resumed run must share with the file it continues."""
+    return {"data_fingerprint": manifest.get("fingerprint"), "per_object": args.per_object,
+            "generator": str(Path(args.generator).resolve()) if args.generator else None,
+            "generator_fraction": args.generator_fraction if args.generator else 0.0,
+            "seed": args.seed}
+
+
+def candidates(obj, index: int, args, generator) -> tuple[np.ndarray, np.ndarray]:
+    """(grasps (N, 4, 4) T_obj_grasp, kind (N,) codes of EXTRA_KINDS) for one object."""
+    from vsigd.data.critic_data import EXTRA_KINDS, near_misses
+
+    rng = np.random.default_rng([args.seed, index])
+    successes = obj.successful_grasps
+    n_gen = round(args.per_object * args.generator_fraction) if generator else 0
+    if not len(successes):  # nothing to miss nearly: the generator's samples, or nothing
+        n_gen = args.per_object if generator else 0
+    parts, kinds = [], []
+    if args.per_object - n_gen and len(successes):
+        parts.append(near_misses(successes, args.per_object - n_gen, rng))
+        kinds.append(np.full(len(parts[-1]), EXTRA_KINDS.index("near_miss")))
+    if n_gen:
+        cloud = (obj.cloud(num_points=GENERATOR_POINTS) if GENERATOR_POINTS in obj.sparse
+                 else obj.full_points)
+        grasps, _ = generator.generate(cloud, n_gen, seed=args.seed + index)
+        parts.append(grasps)
+        kinds.append(np.full(n_gen, EXTRA_KINDS.index("generator")))
+    if not parts:
+        return np.zeros((0, 4, 4)), np.zeros(0, np.uint8)
+    return np.concatenate(parts), np.concatenate(kinds).astype(np.uint8)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from tqdm.auto import tqdm
+
+    from vsigd.data.critic_data import EXTRA_KINDS, read_extra_labels, write_extra_labels
+    from vsigd.data.objects import read_object
+    from vsigd.data.shards import ShardReader, load_manifest, split_objects
+
+    try:
+        check_args(args)
+        manifest = load_manifest(args.data)
+        objects = split_objects(manifest, args.split)[: args.limit]
+        if not objects:
+            raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
+        settings = settings_of(args, manifest)
+        labels = {}
+        if Path(args.out).exists():
+            labels, before = read_extra_labels(args.out)
+            if before != settings:
+                changed = ", ".join(f"{k}={before.get(k)!r}" for k in settings
+                                    if before.get(k) != settings[k])
+                raise ValueError(f"{args.out} was written with other settings ({changed}); "
+                                 "rerun with those to resume, or write to another --out")
+        generator = None
+        if args.generator:
+            from vsigd.grasping import GraspGenerator
+
+            generator = GraspGenerator.from_checkpoint(args.generator)
+        from vsigd.sim import GraspSimulator
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+    simulator = GraspSimulator()
+    reader = ShardReader(args.data)
+    todo = [(i, oid, shard) for i, (oid, shard) in enumerate(objects) if oid not in labels]
+    if len(todo) < len(objects):
+        print(f"{args.out}: {len(objects) - len(todo)} of {len(objects)} objects already "
+              "labelled, resuming")
+    bar = tqdm(todo, desc=f"label-grasps {args.split}", unit="object",
+               disable=args.no_progress)
+    for index, object_id, shard in bar:
+        obj = read_object(reader.group(shard, object_id), object_id)
+        grasps, kind = candidates(obj, index, args, generator)
+        success = np.zeros(len(grasps), bool)
+        if len(grasps):
+            success = np.asarray(simulator.evaluate(obj.mesh, grasps, mass=obj.mass,
+                                                    friction=obj.friction,
+                                                    workers=args.workers).success, dtype=bool)
+        labels[object_id] = {"transforms": grasps, "success": success, "kind": kind}
+        write_extra_labels(args.out, labels, settings)
+        bar.set_postfix(success_rates(labels, [o for o, _ in objects]))
+    reader.close()
+    rates = success_rates(labels, [o for o, _ in objects])
+    print(f"wrote {args.out}: {sum(len(labels[o]['success']) for o, _ in objects)} grasps on "
+          f"{len(objects)} objects; simulated success rate "
+          + ", ".join(f"{k} {rates.get(k, '-')}" for k in EXTRA_KINDS))
+    return 0
+
+
+def success_rates(labels: dict, object_ids: list[str]) -> dict:
+    """Success rate so far per kind of candidate, for the progress bar and the summary."""
+    from vsigd.data.critic_data import EXTRA_KINDS
+
+    entries = [labels[o] for o in object_ids if o in labels]
+    out = {}
+    for code, name in enumerate(EXTRA_KINDS):
+        s = np.concatenate([e["success"][e["kind"] == code] for e in entries] or [np.zeros(0)])
+        if len(s):
+            out[name] = f"{s.mean():.2f}"
+    return out

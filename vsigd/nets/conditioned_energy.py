@@ -1,0 +1,95 @@
+"""The conditioned grasp energy E(T_ctr_grasp, sigma | object) of the paper, assembled.
+
+The pieces, each readable alone (as NVlabs/edm keeps its preconditioning apart from the network):
+
+1. the shape code: the shape model encodes the object's normalised cloud to its posterior mean
+   and decodes the planes pi_hat, once per object (``encode``);
+2. queries: the energy network's gripper-attached points moved by the pose ``T_ctr_grasp``
+   (metres) and divided by the object's normalisation scale, so the model reads the same
+   features for a 4 cm and a 20 cm object while grasps stay metric;
+3. features: the shape model's plane features at the queries, with the queries' normalised
+   coordinates when the network asks for them (``positions``);
+4. noise features: log sigma normalised to [0, 1] over the training range;
+5. the network E_theta, and the output scaling E = E_theta / sigma (NCSNv2's choice, Song &
+   Ermon 2020): the target score is ~ z / sigma, so the network's own gradient stays O(1) at
+   every level instead of spanning the schedule's 74x range of sigma.
+
+It holds references to modules the training task owns (their weights live in the task's state
+dict), so building one is free: the task builds one over its EMA network to sample with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from vsigd.diffusion.schedule import NoiseSchedule
+from vsigd.geometry import se3
+
+# Clouds bigger than this are subsampled before encoding: the encoder trains on at most 2048
+# points (configs/grasp_ebm.yaml) and pools per cell, so more points add time, not information.
+MAX_ENCODER_POINTS = 2048
+
+
+def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
+                  points_gripper: torch.Tensor, positions: bool) -> torch.Tensor:
+    """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
+    T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
+    with the queries' normalised coordinates first when ``positions``."""
+    B, N = T_ctr_grasp.shape[:2]
+    # the queries' positions in float32 even under mixed precision: bf16 would round them to
+    # ~1 mm at the noise levels the sampler ends on
+    with torch.autocast(T_ctr_grasp.device.type, enabled=False):
+        queries = se3.transform_points(T_ctr_grasp.float(), points_gripper.float())  # (B,N,P,3) m
+        queries = queries / scale.float().view(B, 1, 1, 1)
+    features = shape_net.features(code, queries.reshape(B, -1, 3))
+    features = features.view(B, N, len(points_gripper), -1)
+    return torch.cat([queries, features], dim=-1) if positions else features
+
+
+def encode_clouds(encode, clouds, norms, rng, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each cloud (P_b, 3 metres) in its normalised frame, subsampled to MAX_ENCODER_POINTS,
+    through ``encode`` -> (the B objects' codes, their scales (B,))."""
+    codes = []
+    for cloud, norm in zip(clouds, norms, strict=True):
+        if len(cloud) > MAX_ENCODER_POINTS:
+            cloud = cloud[rng.choice(len(cloud), MAX_ENCODER_POINTS, replace=False)]
+        codes.append(encode(torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32,
+                                            device=device)[None]))
+    scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
+    return torch.cat(codes), scale
+
+
+class ConditionedEnergy:
+    def __init__(self, shape_net, net, schedule: NoiseSchedule, finetune_shape: bool = False):
+        self.shape_net, self.net, self.schedule = shape_net, net, schedule
+        self.finetune_shape = finetune_shape
+
+    @property
+    def input_width(self) -> int:
+        """Per-point input width of the network: shape features (+ 3 coordinates)."""
+        return self.shape_net.feature_dim + (3 if self.net.positions else 0)
+
+    def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
+        """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
+        with torch.set_grad_enabled(self.finetune_shape and torch.is_grad_enabled()):
+            return self.shape_net.decode(self.shape_net.encode(points_norm).mu)
+
+    def __call__(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
+                 sigma) -> torch.Tensor:
+        """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N)."""
+        B, N = T_ctr_grasp.shape[:2]
+        features = hand_features(self.shape_net, code, T_ctr_grasp, scale,
+                                 self.net.points_gripper, self.net.positions)
+        sigma = torch.as_tensor(sigma, dtype=features.dtype, device=features.device)
+        energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
+        return energy / sigma
+
+    def condition(self, clouds: list[np.ndarray], norms, rng, device):
+        """The energy of B objects for the sampler: ``energy_fn(T_ctr_grasp, sigma) -> (B, N)``.
+
+        ``clouds``: each object's cloud (P_b, 3) in metres; ``norms``: their normalisations
+        (vsigd.geometry.normalization), which define each object's centred frame.
+        """
+        code, scale = encode_clouds(self.encode, clouds, norms, rng, device)
+        return lambda T, sigma: self(code, T, scale, sigma)
