@@ -3,7 +3,8 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_sampler.py
     .venv/bin/python benchmarks/bench_sampler.py --ckpt runs/grasp_ebm/checkpoints/last.ckpt \\
-        --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5
+        --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5 \\
+        [--critic runs/grasp_critic/checkpoints/last.ckpt]
 
 Timing depends on the networks' sizes and the schedule, not on their weights: without --ckpt the
 networks of configs/grasp_ebm.yaml, configs/shape_vae.yaml and configs/gripper_sdf.yaml are built
@@ -70,13 +71,15 @@ def main(argv=None):
     p.add_argument("--gripper-sdf", help="a GripperSDF checkpoint, with --ckpt")
     p.add_argument("--nums", type=int, nargs="+", default=[100, 500])
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--critic", help="a GraspCritic checkpoint ranking the candidates, with --ckpt")
     p.add_argument("--oversample", type=int, default=None,
                    help="candidates per grasp kept (default: the config's or checkpoint's)")
     args = p.parse_args(argv)
     from vsigd.grasping import GraspGenerator
 
     if args.ckpt:
-        generator = GraspGenerator.from_checkpoint(args.ckpt, args.gripper_sdf)
+        generator = GraspGenerator.from_checkpoint(args.ckpt, args.gripper_sdf,
+                                                   critic=args.critic)
     else:
         generator = default_generator()
     if args.oversample:
@@ -86,7 +89,8 @@ def main(argv=None):
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
           f"{s.evaluations} energy gradients per candidate, "
-          f"{generator.selection.oversample} candidates per grasp")
+          f"{generator.selection.oversample} candidates per grasp"
+          + (", ranked by the critic" if getattr(generator, "critic", None) else ""))
     cloud = cylinder_cloud()
     print(f"{'grasps':>7} {'GrOpt':>6} {'seconds':>8} {'ms/gradient':>12}")
     for num in args.nums:

@@ -1,6 +1,7 @@
 """The DSM loss of a trained GraspEBM per noise level, against a zero score's, on a split.
 
-    .venv/bin/python benchmarks/dsm_by_level.py --ckpt runs/acronym/grasp_ebm/checkpoints/last.ckpt \\
+    .venv/bin/python benchmarks/dsm_by_level.py \\
+        --ckpt runs/acronym/grasp_ebm/checkpoints/last.ckpt \\
         --data data/acronym_subset --splits train,val --batches 4
 
 A zero score costs ~0.80 at every level under the sigma weighting (vsigd.diffusion.dsm); the

@@ -46,7 +46,7 @@ data:
     num_points: [128, 2048]  # the range the ShapeVAE and the grasp energy train on
     cloud: mixed  # full clouds and single rendered views, half each, as the grasp energy
     partial_prob: 0.5
-    rotate: true
+    rotate: z  # about the vertical: ACRONYM objects and a robot world frame are z-up
     repeats: 8
     extra_labels: null  # a file of `python -m vsigd label-grasps`: near misses, generator samples
     extra_fraction: 0.5  # of each class, from the extra labels where an object has some

@@ -85,5 +85,8 @@ data:
     num_points: [128, 2048]  # every cloud size evaluated (the paper's 128..2048)
     cloud: mixed  # full clouds and single rendered views with their valid grasps, half each
     partial_prob: 0.5
-    rotate: true
+    # about the vertical only: clouds are expected in a z-up (gravity-aligned) frame, as
+    # ACRONYM's objects and a robot's world frame are; `true` (any rotation, the paper config's)
+    # halved the validation SR in the same budget (docs/results.md, "ACRONYM subset")
+    rotate: z
     repeats: 8

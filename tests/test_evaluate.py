@@ -17,7 +17,7 @@ def report(tiny_grasp_ebm_ckpt, tiny_gripper_sdf_ckpt, tiny_dataset, tmp_path_fa
                    "--split", "train", "--limit", "2", "--num-grasps", "6",
                    "--num-points", "128,1024", "--partial", "--partial-views", "1",
                    "--gropt", "--gripper-sdf", str(tiny_gripper_sdf_ckpt),
-                   "--render-objects", "1", "--out", str(out)])
+                   "--oracle", "--render-objects", "1", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -25,9 +25,10 @@ def report(tiny_grasp_ebm_ckpt, tiny_gripper_sdf_ckpt, tiny_dataset, tmp_path_fa
 def test_report_has_a_row_per_object_method_and_cloud(report):
     with open(report / "per_object.csv") as f:
         rows = list(csv.DictReader(f))
-    # 2 objects x (2 model methods x 3 settings + the reference replay)
-    assert len(rows) == 2 * (2 * 3 + 1)
-    assert {r["method"] for r in rows} == {"ours", "ours+gropt", "reference"}
+    # 2 objects x (2 model and 2 oracle methods x 3 settings + the label replay)
+    assert len(rows) == 2 * (4 * 3 + 1)
+    assert {r["method"] for r in rows} == {"ours", "ours+gropt", "oracle", "oracle+gropt",
+                                           "label-replay"}
     for r in rows:
         assert 0.0 <= float(r["sr"]) <= 1.0
         assert float(r["seconds"]) >= 0.0
@@ -53,11 +54,25 @@ def test_figures_are_written_and_readable(report):
         assert image[..., :3].std() > 0.01  # not a blank canvas
 
 
+def test_the_oracle_beats_an_untrained_model_and_failures_are_split(report):
+    """The oracle's energy knows the object's good grasps: on the tiny checkpoint (barely
+    trained) it holds more of its grasps than the model does; failures say empty or slipped."""
+    with open(report / "per_object.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["label"] == "1024 points"]
+    sr = {m: np.mean([float(r["sr"]) for r in rows if r["method"] == m])
+          for m in ("ours", "oracle")}
+    assert sr["oracle"] > sr["ours"], sr
+    summary = json.loads((report / "summary.json").read_text())
+    failures = {k for g in summary["groups"] for k in g["failures"]}
+    assert "lost_closing" not in failures and failures <= {
+        "success", "initial_collision", "empty", "slipped", "lost_shaking", "blew_up"}
+
+
 def test_the_reference_replay_is_the_simulators_ceiling(report):
     """Replayed successful reference grasps succeed far more often than not (the labels and
     the evaluation use the same simulator; the few that fail show its run-to-run spread)."""
     with open(report / "per_object.csv") as f:
-        ref = [float(r["sr"]) for r in csv.DictReader(f) if r["method"] == "reference"]
+        ref = [float(r["sr"]) for r in csv.DictReader(f) if r["method"] == "label-replay"]
     assert np.mean(ref) >= 0.8
 
 
@@ -70,6 +85,8 @@ def test_bad_arguments_are_named(tiny_grasp_ebm_ckpt, tiny_dataset, tmp_path, ca
     assert "--num-grasps" in capsys.readouterr().err
     assert cli.main(base + ["--data", str(tmp_path / "nowhere")]) == 1
     assert "nowhere" in capsys.readouterr().err
+    assert cli.main(base + ["--sampler", "sigma_mim=0.01"]) == 1  # a typo is named
+    assert "sigma_mim" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
 
 

@@ -102,6 +102,23 @@ def test_a_briefly_fitted_critic_tells_centred_grasps_from_ones_2cm_off():
     assert (p_centred > p_off).mean() > 0.95  # pairwise, centred ranks above off
     assert task.training and not task.shape_net.training  # log_prob restored the mode
 
+    # as guidance in the noise-free steps (no energy: the critic's cost alone), grasps 2 cm
+    # off move toward the centred ones
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.langevin import LangevinConfig
+
+    class Flat:  # a zero energy: only the critic's cost moves the poses
+        def condition(self, clouds, norms, rng, device):
+            return lambda T, sigma: torch.zeros(T.shape[:2])
+
+    start = _top_grasps(test, 16, offset=0.02)
+    moved, _ = sample_grasps(Flat(), [_box_cloud(test, 3000)], 16,
+                             LangevinConfig(steps_per_level=0, final_steps=40), 8.0,
+                             critic=task, critic_guidance=1.0, initial=start[None])
+    pinch = np.append(gripper.PINCH_CENTRE, 1.0)
+    gap = lambda T: np.linalg.norm((T @ pinch)[:, :2] - CENTRE[:2], axis=1)  # noqa: E731
+    assert np.median(gap(moved[0])) < 0.5 * np.median(gap(start)), (gap(start), gap(moved[0]))
+
 
 def test_query_points_are_denser_between_the_fingers():
     points = critic_query_points(64, closing_fraction=0.75)

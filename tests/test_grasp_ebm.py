@@ -199,3 +199,19 @@ def test_batches_cut_to_fewer_points_are_normalised_as_inference_would():
         T_back = batch["T_ctr_grasp"][b].double().numpy()
         T_back[:, :3, 3] += batch["center"][b].double().numpy()
         np.testing.assert_allclose(T_back, item["T_obj"], atol=1e-5)
+
+
+def test_training_rotations_of_each_kind():
+    """"so3" turns items any way; "z" only about the vertical (a z-up frame stays z-up);
+    anything else is named as an error."""
+    from vsigd.data.items import random_rotation, rotation_kind
+
+    rng = np.random.default_rng(0)
+    yaw = np.stack([random_rotation(rng, "z") for _ in range(50)])
+    np.testing.assert_allclose(yaw[:, :, 2], np.tile([0.0, 0.0, 1.0], (50, 1)), atol=1e-12)
+    assert np.ptp(np.arctan2(yaw[:, 1, 0], yaw[:, 0, 0])) > 5  # yaws spread over the circle
+    tilt = np.stack([random_rotation(rng, "so3") for _ in range(50)])[:, 2, 2]
+    assert tilt.min() < 0 < tilt.max()  # the vertical itself turns
+    assert [rotation_kind(r) for r in (True, False, "z")] == ["so3", "none", "z"]
+    with pytest.raises(ValueError, match="rotate must be"):
+        rotation_kind("yaw")

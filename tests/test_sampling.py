@@ -9,7 +9,6 @@ import torch
 from torch import nn
 
 from vsigd.diffusion.dsm import dsm_loss
-from vsigd.diffusion.lie import perturb
 from vsigd.diffusion.schedule import NoiseSchedule
 from vsigd.geometry import gripper, se3
 from vsigd.nets.grasp_energy import GraspEnergyNet

@@ -72,7 +72,8 @@ class GraspGenerator:
                    _override(task.selection, selection, "selection"), critic)
 
     def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
-                 progress: bool = False, energy_model=None, use_critic: bool = True):
+                 progress: bool = False, energy_model=None, use_critic: bool = True,
+                 critic_guidance: float = 0.0):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -82,6 +83,8 @@ class GraspGenerator:
         log-probability of success, by which the candidates are then ranked.
         ``energy_model`` replaces the network's conditioned energy (e.g. the oracle of
         vsigd.sampling.oracle) under the same sampler, selection and GrOpt.
+        ``critic_guidance`` > 0 also adds the critic's -log P(success), times that weight, to
+        the cost of the noise-free steps.
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)
@@ -98,7 +101,7 @@ class GraspGenerator:
             clouds, int(num), gripper_sdf=self.gripper_sdf if gropt else None,
             sampler=self.sampler, gropt=self.gropt, selection=self.selection,
             critic=self.critic if use_critic else None, seed=seed, progress=progress,
-            energy_model=energy_model)
+            energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0)
         return (grasps[0], energies[0]) if single else (grasps, energies)
 
 

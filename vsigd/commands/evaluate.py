@@ -10,9 +10,10 @@ Methods in one report: ours, ours+gropt (with --gropt), ours+critic and ours+gro
 candidates), the baseline (with --baseline-ckpt),
 the oracle (with --oracle: the exact smoothed energy of the object's successful reference grasps
 through the same sampler, selection and GrOpt: what the sampler and simulator allow) and the
-reference grasps replayed (a consistency check of the simulator against the labels;
---no-reference drops it). A method left out is named in the report with the reason. See
-vsigd.evaluation.report for the files.
+object's labelled successes replayed, "label-replay" (with ACRONYM's FleX labels the ceiling
+of this evaluator, the SR its simulator gives grasps FleX holds; with labels this simulator made,
+as the demo's, only a consistency check; --no-reference drops it). A method left out is named
+in the report with the reason. See vsigd.evaluation.report for the files.
 """
 
 from __future__ import annotations
@@ -34,6 +35,20 @@ def _int_list(text: str) -> list[int]:
     return values
 
 
+def _settings(text: str) -> dict:
+    """``a=1,b=0.5`` -> {"a": 1, "b": 0.5} (numbers as int or float)."""
+    out = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise argparse.ArgumentTypeError(f"expected KEY=VALUE pairs, got {item!r}")
+        try:
+            out[key] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{key}: expected a number, got {value!r}") from None
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vsigd evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -49,10 +64,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gropt", action="store_true", help="also ours + GrOpt (needs --gripper-sdf)")
     p.add_argument("--gripper-sdf", help="GripperSDF checkpoint for GrOpt")
     p.add_argument("--critic", help="GraspCritic checkpoint: also ours (+gropt) ranked by it")
+    p.add_argument("--critic-guidance", type=float, default=0.0, metavar="W",
+                   help="with --critic: its -log P(success) x W also joins the noise-free steps' "
+                        "cost in the critic rows (default 0: ranking only)")
     p.add_argument("--baseline-ckpt", help="GraspEBM checkpoint of the VNN / SE(3)-DiF baseline")
     p.add_argument("--oracle", action="store_true",
                    help="also the oracle energy (and oracle+gropt with --gropt)")
-    p.add_argument("--no-reference", action="store_true", help="skip the reference replay")
+    p.add_argument("--no-reference", action="store_true", help="skip the label replay")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps per object and setting")
     p.add_argument("--limit", type=int, default=None, help="evaluate only the first N objects")
     p.add_argument("--workers", type=int, default=1, help="simulator worker processes")
@@ -61,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "(SE(3)-DiF's Isaac Gym test); see docs/simulator.md")
     p.add_argument("--render-objects", type=int, default=8,
                    help="objects drawn with their grasps per method (default 8)")
+    p.add_argument("--sampler", type=_settings, default=None, metavar="KEY=VALUE,...",
+                   help="sampler settings over the checkpoint's, e.g. "
+                        "sigma_min=0.01,final_steps=20 "
+                        "(vsigd.sampling.langevin.LangevinConfig)")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
@@ -79,7 +101,8 @@ def build_methods(args):
     out = MethodSet()
     selection = selection_override(args.oversample)
     ours = GraspGenerator.from_checkpoint(args.ckpt, gripper_sdf=args.gripper_sdf,
-                                          device=args.device, selection=selection)
+                                          device=args.device, selection=selection,
+                                          sampler=args.sampler)
     out.methods.append(ModelMethod("ours", ours, seed=args.seed))
     if args.gropt:
         out.methods.append(ModelMethod("ours+gropt", ours, gropt=True, seed=args.seed))
@@ -92,10 +115,12 @@ def build_methods(args):
         # the same network and settings as ours, its candidates ranked by the critic
         ranked = GraspGenerator(ours.task, ours.gripper_sdf, ours.sampler, ours.gropt,
                                 ours.selection, critic=critic)
-        out.methods.append(ModelMethod("ours+critic", ranked, seed=args.seed))
+        w = args.critic_guidance
+        out.methods.append(ModelMethod("ours+critic", ranked, seed=args.seed,
+                                       critic_guidance=w))
         if args.gropt:
             out.methods.append(ModelMethod("ours+gropt+critic", ranked, gropt=True,
-                                           seed=args.seed))
+                                           seed=args.seed, critic_guidance=w))
         else:
             out.missing["ours+gropt+critic"] = "run without --gropt"
     else:
@@ -116,7 +141,7 @@ def build_methods(args):
     if not args.no_reference:
         out.methods.append(ReferenceMethod(seed=args.seed))
     else:
-        out.missing["reference"] = "run with --no-reference"
+        out.missing["label-replay"] = "run with --no-reference"
     return out
 
 
@@ -156,7 +181,8 @@ def main(argv=None) -> int:
 
     start = time.perf_counter()
     rows, panels = evaluate_objects(args.data, args.split, methods.methods, settings,
-                                    args.num_grasps, GraspSimulator({"protocol": args.protocol}), args.workers, args.limit,
+                                    args.num_grasps, GraspSimulator({"protocol": args.protocol}),
+                                    args.workers, args.limit,
                                     render_objects=args.render_objects)
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start

@@ -29,11 +29,10 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from vsigd.data.grasp_data import RefitCollate
-from vsigd.data.items import CloudSpec, ObjectItems, SplitDataModule, random_rotation
-from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
+from vsigd.data.grasp_data import RefitCollate, grasp_item
+from vsigd.data.items import CloudSpec, ObjectItems, SplitDataModule, rotation_kind
+from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.geometry import gripper
-from vsigd.geometry.normalization import Normalization
 from vsigd.utils.files import atomic_path
 
 EXTRA_FORMAT = "vsigd extra grasp labels"
@@ -124,7 +123,7 @@ def _draw(stored: np.ndarray, extra: np.ndarray, num: int, extra_fraction: float
 
 class GraspCriticDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 64,
-                 cloud: CloudSpec | None = None, rotate: bool = True, repeats: int = 1,
+                 cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0, extra: dict | None = None, extra_fraction: float = 0.5):
         if num_grasps < 2:
             raise ValueError(f"num_grasps must be at least 2 (a success and a failure), got "
@@ -143,7 +142,7 @@ class GraspCriticDataset(ObjectItems):
         self.reader = ShardReader(root)
         self.num_points, self.num_grasps = num_points, num_grasps
         self.cloud = cloud or CloudSpec()
-        self.rotate, self.repeats, self.seed = rotate, repeats, seed
+        self.rotate, self.repeats, self.seed = rotation_kind(rotate), repeats, seed
         self.extra_fraction = extra_fraction
         self.training = split == "train"
 
@@ -187,28 +186,16 @@ class GraspCriticDataset(ObjectItems):
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)
         points, grasps, success = self._cloud_and_grasps(object_id, group, rng)
-        if self.rotate and self.training:
-            c = read_normalization(group).center
-            R = random_rotation(rng)
-            points = (points - c) @ R.T + c
-            grasps[:, :3, :3] = R @ grasps[:, :3, :3]
-            grasps[:, :3, 3] = (grasps[:, :3, 3] - c) @ R.T + c
-        norm = Normalization.fit(points)
-        grasps[:, :3, 3] -= norm.center  # T_ctr_grasp
-        return {
-            "object_id": object_id,
-            "points": torch.as_tensor(norm.to_normalized(points), dtype=torch.float32),
-            "T_ctr_grasp": torch.as_tensor(grasps, dtype=torch.float32),
-            "success": torch.as_tensor(success, dtype=torch.float32),
-            "scale": torch.tensor(norm.scale, dtype=torch.float32),
-            "center": torch.as_tensor(norm.center, dtype=torch.float32),
-        }
+        item = grasp_item(object_id, group, points, grasps, rng,
+                          self.rotate if self.training else "none")
+        return {**item, "success": torch.as_tensor(success, dtype=torch.float32)}
 
 
 class GraspCriticDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_grasps: int = 64, cloud: str = "mixed",
-                 partial_prob: float = 0.5, rotate: bool = True, repeats: int = 1, seed: int = 0,
+                 partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
+                 seed: int = 0,
                  extra_labels: str | None = None, extra_fraction: float = 0.5):
         """
         Args:

@@ -15,8 +15,14 @@ import warnings
 import numpy as np
 import torch
 
-from vsigd.data.items import (CloudSpec, ObjectItems, PointCountCollate, SplitDataModule,
-                              random_rotation)
+from vsigd.data.items import (
+    CloudSpec,
+    ObjectItems,
+    PointCountCollate,
+    SplitDataModule,
+    random_rotation,
+    rotation_kind,
+)
 from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
 from vsigd.geometry.normalization import Normalization
 
@@ -33,9 +39,32 @@ def _successes(root, manifest: dict, objects: list[tuple[str, str]]) -> list[int
     return counts
 
 
+def grasp_item(object_id: str, group, points: np.ndarray, grasps: np.ndarray, rng,
+               rotate: str = "none") -> dict:
+    """An item of a cloud (P, 3) and grasps T_obj_grasp (G, 4, 4), metres: both turned by one
+    random rotation of kind ``rotate`` (vsigd.data.items.ROTATIONS) about the object's centre,
+    then the cloud normalised (fitted to it, as at inference) and the grasps given as
+    T_ctr_grasp."""
+    if rotate != "none":
+        c = read_normalization(group).center
+        R = random_rotation(rng, rotate)
+        points = (points - c) @ R.T + c
+        grasps[:, :3, :3] = R @ grasps[:, :3, :3]
+        grasps[:, :3, 3] = (grasps[:, :3, 3] - c) @ R.T + c
+    norm = Normalization.fit(points)
+    grasps[:, :3, 3] -= norm.center  # T_ctr_grasp
+    return {
+        "object_id": object_id,
+        "points": torch.as_tensor(norm.to_normalized(points), dtype=torch.float32),
+        "T_ctr_grasp": torch.as_tensor(grasps, dtype=torch.float32),
+        "scale": torch.tensor(norm.scale, dtype=torch.float32),
+        "center": torch.as_tensor(norm.center, dtype=torch.float32),
+    }
+
+
 class GraspDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 32,
-                 cloud: CloudSpec | None = None, rotate: bool = True, repeats: int = 1,
+                 cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0):
         manifest = load_manifest(root)
         objects = split_objects(manifest, split)
@@ -49,7 +78,7 @@ class GraspDataset(ObjectItems):
         self.root, self.reader = root, ShardReader(root)
         self.num_points, self.num_grasps = num_points, num_grasps
         self.cloud = cloud or CloudSpec()
-        self.rotate, self.repeats, self.seed = rotate, repeats, seed
+        self.rotate, self.repeats, self.seed = rotation_kind(rotate), repeats, seed
         self.training = split == "train"
 
     def _cloud_and_grasps(self, group, rng):
@@ -81,21 +110,8 @@ class GraspDataset(ObjectItems):
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)
         points, grasps = self._cloud_and_grasps(group, rng)
-        if self.rotate and self.training:
-            c = read_normalization(group).center
-            R = random_rotation(rng)
-            points = (points - c) @ R.T + c
-            grasps[:, :3, :3] = R @ grasps[:, :3, :3]
-            grasps[:, :3, 3] = (grasps[:, :3, 3] - c) @ R.T + c
-        norm = Normalization.fit(points)
-        grasps[:, :3, 3] -= norm.center  # T_ctr_grasp
-        return {
-            "object_id": object_id,
-            "points": torch.as_tensor(norm.to_normalized(points), dtype=torch.float32),
-            "T_ctr_grasp": torch.as_tensor(grasps, dtype=torch.float32),
-            "scale": torch.tensor(norm.scale, dtype=torch.float32),
-            "center": torch.as_tensor(norm.center, dtype=torch.float32),
-        }
+        return grasp_item(object_id, group, points, grasps, rng,
+                          self.rotate if self.training else "none")
 
 
 class RefitCollate(PointCountCollate):
@@ -121,7 +137,8 @@ class RefitCollate(PointCountCollate):
 class GraspDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
-                 partial_prob: float = 0.5, rotate: bool = True, repeats: int = 1, seed: int = 0):
+                 partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
+                 seed: int = 0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -131,6 +148,9 @@ class GraspDataModule(SplitDataModule):
             cloud: "full", "partial" (rendered single views, their valid grasps only) or
                 "mixed".
             repeats: items per object per epoch (small datasets get useful epoch lengths).
+            rotate: training items turned about the object's centre: true / "so3" (any
+                rotation), "z" (about the vertical: clouds in a z-up frame at inference),
+                false / "none" (vsigd.data.items.ROTATIONS).
         """
         super().__init__()
         self.save_hyperparameters()

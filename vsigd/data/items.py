@@ -27,7 +27,24 @@ class CloudSpec:
             raise ValueError(f"cloud must be one of {CLOUDS}, got {self.kind!r}")
 
 
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
+# Training rotations about the object's centre: "so3" any rotation (clouds in any frame at
+# inference); "z" about the vertical only (clouds in a gravity-aligned frame, z up, as ACRONYM's
+# objects and a table-top robot's world frame are); "none" the objects as they are stored.
+ROTATIONS = ("so3", "z", "none")
+
+
+def rotation_kind(rotate) -> str:
+    """``rotate`` as given in a config (true / false, or one of ROTATIONS) -> one of ROTATIONS."""
+    if isinstance(rotate, bool):
+        return "so3" if rotate else "none"
+    if rotate not in ROTATIONS:
+        raise ValueError(f"rotate must be true, false or one of {ROTATIONS}, got {rotate!r}")
+    return rotate
+
+
+def random_rotation(rng: np.random.Generator, kind: str = "so3") -> np.ndarray:
+    if kind == "z":
+        return Rotation.from_euler("z", rng.uniform(0, 2 * np.pi)).as_matrix()
     return Rotation.random(random_state=rng).as_matrix()
 
 

@@ -8,8 +8,8 @@ score of the Lie-group Gaussian there with an L1 loss, averaged over levels and 
     L = E_k E_eps | w(sigma_k) * (s_theta(Exp(eps) T, sigma_k) - grad log q(Exp(eps) T | T)) |_1
 
 ``weighting="sigma"`` (the default) uses w = sigma_k: the target's size is ~1/sigma, so without
-it the smallest levels (the schedule's 74x range) dominate the loss and the coarse levels that carry the
-sampler from its prior go untrained (the lambda(sigma) ~ sigma^2 of NCSN, for an L1 loss).
+it the smallest levels (the schedule's 74x range) dominate the loss and the coarse levels that
+carry the sampler from its prior go untrained (the lambda(sigma) ~ sigma^2 of NCSN, for an L1 loss).
 ``weighting="none"`` is the plain average of SE(3)-DiF.
 
 The trivial baseline, a zero score, costs E|w * target|_1: under the sigma weighting that is

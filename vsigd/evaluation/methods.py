@@ -26,13 +26,17 @@ class Generated:
 class ModelMethod:
     uses_cloud = True
 
-    def __init__(self, name: str, generator, gropt: bool = False, seed: int = 0):
-        """``generator``: a vsigd.grasping.GraspGenerator (with a gripper SDF for GrOpt)."""
+    def __init__(self, name: str, generator, gropt: bool = False, seed: int = 0,
+                 critic_guidance: float = 0.0):
+        """``generator``: a vsigd.grasping.GraspGenerator (with a gripper SDF for GrOpt; with
+        a critic, ``critic_guidance`` weighs its cost in the noise-free steps)."""
         self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
+        self.critic_guidance = critic_guidance
 
     def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
         start = time.perf_counter()
-        grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed)
+        grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed,
+                                            critic_guidance=self.critic_guidance)
         return Generated(grasps, time.perf_counter() - start)
 
 
@@ -55,7 +59,9 @@ class OracleMethod:
 
 
 class ReferenceMethod:
-    name = "reference"
+    # the object's labelled successes replayed: with FleX labels (ACRONYM) the ceiling of this
+    # evaluator; with labels from this simulator (the demo) only a consistency check
+    name = "label-replay"
     uses_cloud = False
 
     def __init__(self, seed: int = 0):

@@ -32,7 +32,7 @@ class CloudSetting:
     @property
     def label(self) -> str:
         if self.kind == "reference":
-            return "reference grasps"
+            return "labelled successes"
         return f"{self.value} points" if self.kind == "points" else f"partial view {self.value}"
 
     def cloud(self, obj) -> np.ndarray:

@@ -9,8 +9,9 @@ querying; this module sees the features):
 - the noise level (log sigma normalised to [0, 1] over the training range) -> Gaussian Fourier
   features;
 - a feature extractor of ``layers`` fully-connected layers with an activation (the paper's
-  ReLU, or a smooth SiLU / Softplus), weight normalisation and dropout, entered with [c, noise features], and FiLM-modulated (h <- (1 + gamma) h + beta, from
-  [c, noise features]) at every even layer;
+  ReLU, or a smooth SiLU / Softplus), weight normalisation and dropout, entered with
+  [c, noise features], and FiLM-modulated (h <- (1 + gamma) h + beta, from [c, noise features])
+  at every even layer;
 - an energy head: a two-layer MLP to a scalar, with the same activation.
 
 Why a smooth activation: with ReLU the energy is piecewise linear in the features, which are

@@ -34,7 +34,7 @@ def plot_boxplots(rows, missing, path):
     primary = primary_setting(rows)
     keep = [r for r in rows if r["setting"] == "reference"
             or (primary and (r["setting"], r["setting_value"]) == primary)]
-    methods = sorted({r["method"] for r in keep}, key=lambda m: (m == "reference", m))
+    methods = sorted({r["method"] for r in keep}, key=lambda m: (m == "label-replay", m))
     fig, axes = plt.subplots(1, 2, figsize=(4 + 1.2 * len(methods), 3.6))
     for ax, key, title in ((axes[0], "sr", "success rate"), (axes[1], "emd", "EMD")):
         data = [[r[key] for r in keep if r["method"] == m and np.isfinite(r[key])]

@@ -26,12 +26,17 @@ from vsigd.sampling.selection import SelectionConfig, select
 def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: LangevinConfig,
                   translation_scale: float, gripper_sdf=None, gropt: GrOptConfig | None = None,
                   selection: SelectionConfig | None = None, critic=None, seed: int = 0,
-                  device="cpu", progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                  device="cpu", progress: bool = False,
+                  critic_guidance: float = 0.0,
+                  initial: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``num`` grasps for each of B clouds ((P_b, 3) metres, any frame).
 
     ``gripper_sdf`` (a GripperSDFNet) switches GrOpt on in the noise-free steps;
     ``selection`` samples ``oversample`` x more and keeps what the cloud does not rule out;
-    ``critic`` (vsigd.tasks.grasp_critic) ranks the candidates by its predicted success.
+    ``critic`` (vsigd.tasks.grasp_critic) ranks the candidates by its predicted success, and
+    with ``critic_guidance`` > 0 its -log P(success), times that weight, joins the cost the
+    noise-free steps descend (beside GrOpt's). ``initial`` (B, M, 4, 4) T_obj_grasp starts the
+    sampler from given grasps instead of the prior (with ``steps_per_level=0``: a refinement).
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection).
@@ -42,20 +47,29 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
     norms = [Normalization.fit(c) for c in clouds]
     energy_fn = energy_model.condition(clouds, norms, rng, device)
-    count = num * selection.oversample
-    radius = torch.tensor([n.scale for n in norms], dtype=torch.float32) / RADIUS_MARGIN
-    T0 = sample_prior(len(clouds), count, radius, generator).to(device)
-    final_cost = None
+    if initial is None:
+        radius = torch.tensor([n.scale for n in norms], dtype=torch.float32) / RADIUS_MARGIN
+        T0 = sample_prior(len(clouds), num * selection.oversample, radius, generator).to(device)
+    else:
+        T0 = np.array(initial, dtype=np.float64)
+        if T0.ndim != 4 or T0.shape[0] != len(clouds) or T0.shape[1] < num:
+            raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
+                             f"got {T0.shape}")
+        T0[..., :3, 3] -= np.stack([n.center for n in norms])[:, None]
+        T0 = torch.as_tensor(T0, dtype=torch.float32, device=device)
+    costs = []
+    if critic is not None and critic_guidance > 0:
+        critic_cost = critic.cost_fn(clouds, norms, seed)
+        costs.append(lambda T: critic_guidance * critic_cost(T))
     if gripper_sdf is not None:
         gropt = gropt or GrOptConfig()
         points_ctr = np.stack([c[rng.choice(len(c), gropt.num_points, replace=len(c) <
                                             gropt.num_points)] - n.center
                                for c, n in zip(clouds, norms, strict=True)])
         points_ctr = torch.as_tensor(points_ctr, dtype=torch.float32, device=device)
-        costs = GrOpt(gripper_sdf, gropt, translation_scale).to(device)
-
-        def final_cost(T):
-            return costs(T, points_ctr)
+        gropt_cost = GrOpt(gripper_sdf, gropt, translation_scale).to(device)
+        costs.append(lambda T: gropt_cost(T, points_ctr))
+    final_cost = (lambda T: sum(c(T) for c in costs)) if costs else None
 
     T, score = langevin_sample(energy_fn, T0, sampler, translation_scale, final_cost,
                                generator, progress)
@@ -66,7 +80,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     if critic is not None:
         score = -critic.log_prob(clouds, T)
     if selection.oversample == 1:
-        order = np.argsort(score, axis=1, kind="stable")
+        order = np.argsort(score, axis=1, kind="stable")[:, :num]
         return (np.take_along_axis(T, order[..., None, None], axis=1),
                 np.take_along_axis(score, order, axis=1))
     picked = [select(c, t, e, num, selection)[:2]

@@ -34,7 +34,8 @@ from vsigd.utils.files import atomic_path
 
 # A mesh whose volume is this close to its hull's is treated as convex: boxes and cylinders
 # from trimesh.creation come within 1e-6, the mug and table are far below, e.g.
-#   python -c "import trimesh; m = trimesh.creation.cylinder(0.02, 0.1); print(m.volume / m.convex_hull.volume)"
+#   python -c "import trimesh; m = trimesh.creation.cylinder(0.02, 0.1);
+#              print(m.volume / m.convex_hull.volume)"
 CONVEX_VOLUME_RATIO = 0.999
 MIN_PRISM_DEPTH = 1e-4  # m, keeps prisms of faces on near-touching walls non-degenerate
 MIN_FACE_AREA = 1e-12  # m^2, slivers below this carry no contact and are skipped

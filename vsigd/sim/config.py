@@ -3,8 +3,9 @@
 The defaults are the ones validated against ACRONYM's FleX labels (the lift protocol's are
 not; no labels of its kind are at hand); docs/simulator.md ("What was tried") holds the
 experiments behind every "measured" below, measured on earlier code; one setting is
-re-measured today with ``python -m vsigd simulate --grasps ... --set name=value``. ``SimConfig.from_any`` accepts ``None`` (the
-defaults), a SimConfig or a dict of overrides, and names any key it does not know.
+re-measured today with ``python -m vsigd simulate --grasps ... --set name=value``.
+``SimConfig.from_any`` accepts ``None`` (the defaults), a SimConfig or a dict of overrides, and
+names any key it does not know.
 """
 
 from __future__ import annotations

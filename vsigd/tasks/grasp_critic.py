@@ -23,7 +23,7 @@ from vsigd.geometry.normalization import Normalization
 from vsigd.nets.conditioned_energy import encode_clouds, hand_features
 from vsigd.nets.grasp_critic import GraspCriticNet
 from vsigd.tasks.base import BaseTask
-from vsigd.tasks.shape_conditioning import build_module, load_shape_model
+from vsigd.tasks.shape_conditioning import resolve_shape_model
 
 SPLITS = ("train", "val", "test")
 
@@ -51,14 +51,7 @@ class GraspCriticTask(BaseTask):
         if pos_weight <= 0:
             raise ValueError(f"pos_weight must be positive, got {pos_weight}")
         self.save_hyperparameters()
-        if shape_config is not None:
-            shape_net = build_module(shape_config)
-        elif shape_ckpt:
-            shape_net, shape_config = load_shape_model(shape_ckpt)
-        else:
-            raise ValueError("GraspCriticTask needs a trained shape model: set "
-                             "model.init_args.shape_ckpt to a ShapeVAE checkpoint "
-                             "(python -m vsigd fit --config configs/shape_vae.yaml)")
+        shape_net, shape_config = resolve_shape_model(shape_config, shape_ckpt, "GraspCriticTask")
         self.shape_config = shape_config
         self.shape_net = shape_net.requires_grad_(False)  # frozen: the energy's features
         self.net = net
@@ -129,6 +122,16 @@ class GraspCriticTask(BaseTask):
         self._step(batch, "test")
 
     # --- inference (vsigd.sampling.grasp_sampler ranks candidates by it) --------------------------
+
+    def cost_fn(self, clouds: list[np.ndarray], norms, seed: int = 0):
+        """-log P(success) as a differentiable cost of poses T_ctr_grasp (B, N, 4, 4) in each
+        cloud's centred frame (``norms``, as the sampler fits them): the critic's guidance in
+        the sampler's noise-free steps (vsigd.sampling.grasp_sampler)."""
+        self.eval()
+        with torch.no_grad():
+            code, scale = encode_clouds(self.encode, clouds, norms, np.random.default_rng(seed),
+                                        self.device)
+        return lambda T: -F.logsigmoid(self.logits(code, T, scale))
 
     @torch.no_grad()
     def log_prob(self, clouds: list[np.ndarray], T_obj_grasp: np.ndarray,

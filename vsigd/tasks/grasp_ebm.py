@@ -24,12 +24,12 @@ from vsigd.diffusion.lie import TRANSLATION_SCALE
 from vsigd.diffusion.schedule import SIGMA_MAX, SIGMA_MIN, NoiseSchedule
 from vsigd.nets.conditioned_energy import ConditionedEnergy
 from vsigd.nets.grasp_energy import GraspEnergyNet
-from vsigd.sampling.gropt import GrOptConfig
 from vsigd.sampling.grasp_sampler import sample_grasps
+from vsigd.sampling.gropt import GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig
 from vsigd.sampling.selection import SelectionConfig
 from vsigd.tasks.base import BaseTask
-from vsigd.tasks.shape_conditioning import build_module, load_shape_model
+from vsigd.tasks.shape_conditioning import resolve_shape_model
 
 
 class GraspEBMTask(BaseTask):
@@ -66,14 +66,7 @@ class GraspEBMTask(BaseTask):
         if weighting not in WEIGHTINGS:
             raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
         self.save_hyperparameters()
-        if shape_config is not None:
-            shape_net = build_module(shape_config)
-        elif shape_ckpt:
-            shape_net, shape_config = load_shape_model(shape_ckpt)
-        else:
-            raise ValueError("GraspEBMTask needs a trained shape model: set "
-                             "model.init_args.shape_ckpt to a ShapeVAE checkpoint "
-                             "(python -m vsigd fit --config configs/shape_vae.yaml)")
+        shape_net, shape_config = resolve_shape_model(shape_config, shape_ckpt, "GraspEBMTask")
         self.shape_config = shape_config
         self.shape_net = shape_net
         self.finetune_shape = finetune_shape
@@ -171,13 +164,15 @@ class GraspEBMTask(BaseTask):
     def sample_grasps(self, clouds: list[np.ndarray], num: int, gripper_sdf=None,
                       sampler: LangevinConfig | None = None, gropt: GrOptConfig | None = None,
                       selection: SelectionConfig | None = None, critic=None, seed: int = 0,
-                      progress: bool = False, energy_model=None) -> tuple[np.ndarray, np.ndarray]:
+                      progress: bool = False, energy_model=None,
+                      critic_guidance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame),
         with the EMA weights when kept, through vsigd.sampling.grasp_sampler.
 
         ``gripper_sdf`` (e.g. a trained GripperSDFNet) switches GrOpt on in the noise-free
         steps; ``selection`` samples more and keeps the ones the cloud does not rule out;
-        ``critic`` ranks them; ``energy_model`` replaces this task's energy (the oracle).
+        ``critic`` ranks them (and guides the noise-free steps with ``critic_guidance`` > 0);
+        ``energy_model`` replaces this task's energy (the oracle).
         Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
         scores (B, num)), each object's grasps best first (feasible ones first).
         """
@@ -188,6 +183,6 @@ class GraspEBMTask(BaseTask):
             return sample_grasps(energy_model, clouds, num,
                                  sampler or self.sampler, self.translation_scale, gripper_sdf,
                                  gropt or self.gropt, selection or self.selection, critic,
-                                 seed, self.device, progress)
+                                 seed, self.device, progress, critic_guidance)
         finally:
             self.train(was_training)

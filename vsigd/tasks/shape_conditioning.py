@@ -31,3 +31,15 @@ def load_shape_model(path) -> tuple[nn.Module, dict | None]:
                          mmap=True).get("hyper_parameters", {})
     config = hparams.get("net")
     return net, dict(config) if isinstance(config, dict) else None
+
+
+def resolve_shape_model(shape_config: dict | None, shape_ckpt, task: str) -> tuple[nn.Module,
+                                                                                dict | None]:
+    """A stage-2 task's shape network: from its recorded config (its checkpoint's weights load
+    after), else from a ShapeVAE checkpoint, else a ValueError that says how to get one."""
+    if shape_config is not None:
+        return build_module(shape_config), shape_config
+    if shape_ckpt:
+        return load_shape_model(shape_ckpt)
+    raise ValueError(f"{task} needs a trained shape model: set model.init_args.shape_ckpt to a "
+                     "ShapeVAE checkpoint (python -m vsigd fit --config configs/shape_vae.yaml)")
