@@ -6,6 +6,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 import trimesh
 
 from data_prep.cli import main
@@ -71,3 +72,29 @@ def test_build_keeps_all_2000_grasps_and_their_labels(acronym_root, acronym_gras
         assert rec["counts"]["grasps"] == 2000
         assert rec["counts"]["successes"] == int(labels.sum())
     assert main(["inspect", str(out)]) == 0
+
+
+SUBSET = Path(__file__).resolve().parents[2] / "shared" / "data" / "acronym_subset"
+SUBSET_CONFIG = str(Path(__file__).resolve().parents[1] / "configs" / "data" /
+                    "acronym_subset.yaml")
+
+
+def test_a_slice_of_the_subset_splits_by_object(tmp_path):
+    """Four Bowl files, two shapes at two scales each: every file keeps its 2000 FleX labels
+    and the two scales of one shape land in one split."""
+    if not (SUBSET / "grasps").is_dir():
+        pytest.skip(f"the ACRONYM subset is not at {SUBSET}")
+    out = tmp_path / "slice"
+    assert main(["build", "--config", SUBSET_CONFIG, "--out", str(out), "--no-progress",
+                 f"source.root={SUBSET}", "source.categories=[Bowl]", "source.limit=4",
+                 "splits.val=0.0", "splits.test=0.5", *SMALL]) == 0
+    manifest = load_manifest(out)
+    ids = object_ids(manifest)
+    assert len(ids) == 4
+    by_shape = {}
+    for oid in ids:
+        rec = manifest["objects"][oid]
+        assert rec["counts"]["grasps"] == 2000
+        by_shape.setdefault(oid.split("_")[1], set()).add(rec["split"])
+    assert len(by_shape) == 2 and all(len(s) == 1 for s in by_shape.values())
+    assert {next(iter(s)) for s in by_shape.values()} == {"train", "test"}

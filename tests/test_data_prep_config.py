@@ -12,13 +12,24 @@ from data_prep.config import ConfigError, fingerprint, load_config
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "data"
 
 
-@pytest.mark.parametrize("name", ["synthetic", "demo", "tiny", "acronym"])
+@pytest.mark.parametrize("name", ["synthetic", "demo", "tiny", "acronym", "acronym_subset"])
 def test_every_shipped_config_loads(name):
     overrides = ["source.root=/data/acronym"] if name == "acronym" else []
     cfg = load_config(CONFIGS / f"{name}.yaml", overrides)
     assert cfg.pointcloud.full_points >= 4096 and cfg.views.count >= 8
-    if name != "acronym":
+    if name == "acronym_subset":  # the real benchmark: read from ../shared, about 70/15/15
+        assert cfg.source.root == "../shared/data/acronym_subset"
+        assert cfg.splits.val == cfg.splits.test == 0.15
+    elif name != "acronym":
         assert cfg.source.kind == "synthetic" and len(cfg.source.families) >= 8
+
+
+def test_the_acronym_preset_names_the_subset_config():
+    from vsigd.commands.demo import PRESETS
+
+    preset = PRESETS["acronym"]
+    assert (CONFIGS.parent.parent / preset.data_config).is_file()
+    assert preset.data == "data/acronym_subset" and "--oracle" in preset.evaluate
 
 
 def test_overrides_apply_and_change_the_fingerprint():

@@ -8,6 +8,11 @@
     # grasps: (100, 4, 4) T_obj_grasp in the cloud's frame (metres), best first: grasps the
     # cloud does not rule out (vsigd.sampling.selection) first, each group by energy
 
+Frames: a model trained with ``rotate: z`` (configs/grasp_ebm.yaml, the default) has seen its
+objects turned about the vertical only, so give it clouds in a gravity-aligned frame with z up
+(a robot's world or base frame; a camera cloud moved by the camera's pose); a model trained with
+``rotate: true`` takes clouds in any frame.
+
 ``generate`` also takes a list of clouds and then samples all objects in one batch, returning
 (B, num, 4, 4) grasps and (B, num) energies.
 
