@@ -425,16 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args, argv) -> int:
     from tqdm.auto import tqdm
 
-    from vsigd.commands.simulate import parse_overrides
+    from vsigd.commands.simulate import sim_config
     from vsigd.data.shards import ShardReader, load_manifest
 
-    overrides = parse_overrides(args.set)
-    if args.protocol is not None:
-        if overrides.get("protocol", args.protocol) != args.protocol:
-            raise ValueError(f"--protocol {args.protocol} contradicts --set "
-                             f"protocol={overrides['protocol']}")
-        overrides["protocol"] = args.protocol
-    config = SimConfig.from_any(overrides)
+    config = sim_config(args.set, args.protocol)
     if args.grasps_per_file < 1:
         raise ValueError(f"--grasps-per-file: expected a positive number, got "
                          f"{args.grasps_per_file}")
@@ -499,7 +493,8 @@ def run(args, argv) -> int:
         "data": str(data), "splits": splits, "categories": categories,
         "objects_file": args.objects_file, "limit": args.limit,
         "grasps_per_file": args.grasps_per_file, "seed": args.seed, "workers": args.workers,
-        "protocol": config.protocol, "overrides": overrides, "sim_config": config.to_dict(),
+        "protocol": config.protocol, "overrides": list(args.set or []),
+        "sim_config": config.to_dict(),
         "command_line": shlex.join(["python", "benchmarks/flex_agreement.py", *argv]),
         "files": len(objects), "simulated_in_this_run": done_now, "reused": reused,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "python": platform.python_version(),

@@ -4,25 +4,12 @@ import json
 
 import numpy as np
 import pytest
-import trimesh
 from scipy.spatial.transform import Rotation
+from sim_helpers import cube, grasp_at
 
 from vsigd.commands import simulate
 from vsigd.geometry import gripper
 from vsigd.sim import GraspSimulator, SimConfig
-
-
-def cube(size=0.04):
-    return trimesh.creation.box(extents=[size] * 3)
-
-
-def grasp_at(point, rotation=None):
-    """T_obj_grasp that puts the pinch centre on ``point`` (object frame)."""
-    T = np.eye(4)
-    if rotation is not None:
-        T[:3, :3] = rotation
-    T[:3, 3] = np.asarray(point) - T[:3, :3] @ gripper.PINCH_CENTRE
-    return T
 
 
 def corner_grasp(depth=0.008, size=0.04):

@@ -4,8 +4,8 @@ import numpy as np
 import pybullet
 import pytest
 import trimesh
+from sim_helpers import cube, grasp_at
 
-from vsigd.geometry import gripper
 from vsigd.sim import GraspSimulator, SimConfig
 from vsigd.sim.world import GraspWorld
 
@@ -15,17 +15,6 @@ def _private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("VSIGD_CACHE_DIR", str(tmp_path / "cache"))
 
 
-def cube(size=0.04):
-    return trimesh.creation.box(extents=[size] * 3)
-
-
-def grasp_at(point, rotation=None):
-    """T_obj_grasp that puts the pinch centre on ``point`` (object frame)."""
-    T = np.eye(4)
-    if rotation is not None:
-        T[:3, :3] = rotation
-    T[:3, 3] = np.asarray(point) - T[:3, :3] @ gripper.PINCH_CENTRE
-    return T
 
 
 def test_centred_grasp_on_a_cube_holds_and_far_or_inside_grasps_fail():

@@ -81,14 +81,19 @@ def _finite_or_none(values: np.ndarray) -> list:
     return [float(v) if np.isfinite(v) else None for v in values]
 
 
-def run(args) -> int:
-    overrides = parse_overrides(args.set)
-    if args.protocol is not None:
-        if overrides.get("protocol", args.protocol) != args.protocol:
-            raise ValueError(f"--protocol {args.protocol} contradicts --set "
+def sim_config(settings: list[str], protocol: str | None) -> SimConfig:
+    """The SimConfig of ``--set name=value`` items and ``--protocol`` (which must agree)."""
+    overrides = parse_overrides(settings)
+    if protocol is not None:
+        if overrides.get("protocol", protocol) != protocol:
+            raise ValueError(f"--protocol {protocol} contradicts --set "
                              f"protocol={overrides['protocol']}")
-        overrides["protocol"] = args.protocol
-    config = SimConfig.from_any(overrides)
+        overrides["protocol"] = protocol
+    return SimConfig.from_any(overrides)
+
+
+def run(args) -> int:
+    config = sim_config(args.set, args.protocol)
     if args.print_config:
         for key, value in config.to_dict().items():
             print(f"{key}: {value}")
