@@ -51,10 +51,11 @@ class Preset:
 
 PRESETS = {
     "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo", 8),
-    # 106 training files: 20 ShapeVAE epochs (53 steps each) and 40 GraspEBM epochs (106 steps
-    # each), the budget of docs/results.md ("ACRONYM subset"): ~1 hour of training on 2 cores
+    # 106 training files: 20 ShapeVAE epochs (53 steps each) and 70 GraspEBM epochs (106 steps
+    # each): measured in docs/results.md ("ACRONYM subset"), SR still rising from 40 to 70
+    # epochs (there 40 + 30 resumed); ~1.2 hours of training on 2 cores
     "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
-                      "reports/acronym", 3, {"shape_vae": 20, "grasp_ebm": 40}, ("--oracle",)),
+                      "reports/acronym", 3, {"shape_vae": 20, "grasp_ebm": 70}, ("--oracle",)),
 }
 
 
