@@ -6,8 +6,9 @@
 
 Writes ``grasps`` (N, 4, 4) T_obj_grasp in the cloud's frame (metres), ``energies`` (N,) (the
 scores they are ranked by: the final energies, + GrOpt's cost with ``--gropt``; under selection
-the grasps the cloud does not rule out first, each group lowest score first), with ``--critic`` the candidates ranked by the grasp
-critic instead (``energies`` then hold minus its log-probability of success, and
+the grasps the cloud does not rule out first, each group lowest score first), with ``--critic``
+the candidates ranked by the grasp critic instead (``energies`` then hold minus its
+log-probability of success, and
 ``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
 simulator, and ``config`` (the settings used, as JSON).
 """
