@@ -31,6 +31,11 @@ from vsigd.geometry import se3
 MAX_ENCODER_POINTS = 2048
 
 
+def input_width(shape_net, positions: bool) -> int:
+    """Per-point width of what hand_features returns: shape features (+ 3 coordinates)."""
+    return shape_net.feature_dim + (3 if positions else 0)
+
+
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
                   points_gripper: torch.Tensor, positions: bool) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
@@ -68,7 +73,7 @@ class ConditionedEnergy:
     @property
     def input_width(self) -> int:
         """Per-point input width of the network: shape features (+ 3 coordinates)."""
-        return self.shape_net.feature_dim + (3 if self.net.positions else 0)
+        return input_width(self.shape_net, self.net.positions)
 
     def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
         """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""

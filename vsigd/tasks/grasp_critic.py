@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torchmetrics.classification import BinaryAccuracy, BinaryAUROC, MulticlassAccuracy
 
 from vsigd.geometry.normalization import Normalization
-from vsigd.nets.conditioned_energy import encode_clouds, hand_features
+from vsigd.nets.conditioned_energy import encode_clouds, hand_features, input_width
 from vsigd.nets.grasp_critic import GraspCriticNet
 from vsigd.tasks.base import BaseTask
 from vsigd.tasks.shape_conditioning import resolve_shape_model
@@ -57,7 +57,7 @@ class GraspCriticTask(BaseTask):
         self.net = net
         self.pos_weight = pos_weight
         with torch.no_grad():  # fixes the lazy per-point map's input width to the shape model's
-            width = shape_net.feature_dim + (3 if net.positions else 0)
+            width = input_width(shape_net, net.positions)
             self.net(torch.zeros(1, net.num_points, width))
         for split in SPLITS:  # torchmetrics keeps each split's running state apart
             setattr(self, f"{split}_accuracy", BinaryAccuracy())
