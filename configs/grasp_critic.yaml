@@ -50,3 +50,4 @@ data:
     repeats: 8
     extra_labels: null  # a file of `python -m vsigd label-grasps`: near misses, generator samples
     extra_fraction: 0.5  # of each class, from the extra labels where an object has some
+    # view_noise: 1.0  # noisy partial views, as configs/grasp_ebm.yaml's (off by default)

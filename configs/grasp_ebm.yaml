@@ -90,3 +90,8 @@ data:
     # halved the validation SR in the same budget (docs/results.md, "ACRONYM subset")
     rotate: z
     repeats: 8
+    # partial views as a depth sensor at this level sees them (vsigd.data.depth_noise: 1 = a
+    # RealSense D435: mm-scale axial noise growing with depth squared, lost edge pixels, a few mm
+    # of registration error), drawn afresh per item; for a model meant for real camera clouds.
+    # Off (0) by default: the clean rendered views.
+    # view_noise: 1.0

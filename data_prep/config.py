@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -109,6 +110,10 @@ class ViewConfig:
     # camera distance in bounding radii; 1 / sin(fov / 2) = 2.6 keeps the object in the frame
     distance: list[float] = field(default_factory=lambda: [2.8, 4.0])
     look_at_jitter: float = 0.1  # aim point moved by up to this many radii from the centre
+    # depth-sensor noise of the stored views (vsigd.data.depth_noise: 1 = a RealSense D435, 2
+    # twice as noisy); 0 keeps the clean ray-cast views, which training can make noisy on the
+    # fly instead (GraspDataModule's view_noise), a fresh draw each epoch
+    noise: float = 0.0
 
 
 @dataclass
@@ -207,6 +212,9 @@ def check_config(cfg) -> None:
          "pointcloud.sparse_sizes", "each size must be in (0, pointcloud.full_points]")
     need(cfg.views.count >= 8, "views.count", "must be >= 8 (the data format's minimum)")
     need(cfg.views.points >= 1, "views.points", "must be >= 1")
+    need(math.isfinite(cfg.views.noise) and cfg.views.noise >= 0, "views.noise",
+         f"must be a noise level >= 0 (0: clean views, 1: a depth sensor, 2: twice as noisy), "
+         f"got {cfg.views.noise}")
     need(len(cfg.views.distance) == 2 and 0 < cfg.views.distance[0] <= cfg.views.distance[1],
          "views.distance", "must be [near, far] in bounding radii with 0 < near <= far")
     g = cfg.grasps
@@ -229,5 +237,8 @@ def to_container(cfg) -> dict:
 
 def fingerprint(cfg) -> str:
     """A short hash of the resolved config: shards built under another config are not reused."""
-    text = json.dumps(to_container(cfg), sort_keys=True)
+    doc = to_container(cfg)
+    if not doc.get("views", {}).get("noise"):  # clean views hash as builds without the key do
+        doc.get("views", {}).pop("noise", None)
+    text = json.dumps(doc, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -88,7 +88,8 @@ def build_object(spec: ObjectSpec, cfg, timer: StageTimer | None = None) -> Obje
     notes["sdf_sign_disagreement"] = samples.sign_disagreement
     with timer.stage("views"):
         rendered = views.render_views(mesh, norm.center, norm.scale / RADIUS_MARGIN, cfg.views,
-                                      rng_for(seed, oid, "views"))
+                                      rng_for(seed, oid, "views"),
+                                      noise_rng=rng_for(seed, oid, "view_noise"))
     with timer.stage("masks"):
         masks = grasps.view_masks(rendered.points, T)
 

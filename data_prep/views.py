@@ -4,7 +4,8 @@ No display or GPU: one ray per pixel of a pinhole camera, cast with trimesh (Emb
 ``embreex`` when installed); the first hit of each ray is a visible point. Cameras sit on a
 random direction around the object at a random distance (in bounding radii), aimed at the
 object's centre moved by a small jitter. Camera frame: OpenCV (z forward, x right, y down);
-``T_obj_cam`` maps camera coordinates into the object frame.
+``T_obj_cam`` maps camera coordinates into the object frame. With ``views.noise`` > 0 the stored
+views are those of a noisy depth sensor at that level (vsigd.data.depth_noise).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import numpy as np
 import trimesh
 
 from data_prep.errors import ObjectError
+from vsigd.data.camera import pinhole_intrinsics
+from vsigd.data.depth_noise import DepthNoise, noisy_view
 from vsigd.geometry.transforms import make_transform
 
 MAX_TRIES = 10  # redraws of a camera whose view holds no point (aimed past a thin object)
@@ -55,13 +58,19 @@ def cast(mesh: trimesh.Trimesh, T_obj_cam: np.ndarray, rays_cam: np.ndarray) -> 
 
 
 def render_views(mesh: trimesh.Trimesh, center: np.ndarray, radius: float, cfg,
-                 rng: np.random.Generator) -> Views:
+                 rng: np.random.Generator, noise_rng: np.random.Generator | None = None) -> Views:
     """``cfg.count`` views of ``mesh``, each resampled to ``cfg.points`` points.
 
     ``center`` and ``radius`` bound the object (the normalisation's centre and radius). A view
     with fewer hits than ``cfg.points`` repeats random hits to fill up (``visible_counts`` says
-    how many were distinct).
+    how many were distinct). With ``cfg.noise`` > 0 each view is the hits as a noisy depth
+    sensor at that level sees them (drawn from ``noise_rng``, so the cameras and the clean
+    draws stay those of a noise-free build).
     """
+    level = float(getattr(cfg, "noise", 0.0))
+    if level > 0 and noise_rng is None:
+        raise ValueError("render_views: views.noise > 0 needs a noise_rng")
+    K = pinhole_intrinsics(cfg.width, cfg.height, cfg.fov_deg)
     rays = pixel_rays(cfg.width, cfg.height, cfg.fov_deg)
     points, poses, counts = [], [], []
     for v in range(cfg.count):
@@ -79,7 +88,14 @@ def render_views(mesh: trimesh.Trimesh, center: np.ndarray, radius: float, cfg,
         pick = rng.choice(len(hits), cfg.points, replace=len(hits) < cfg.points)
         if len(hits) < cfg.points:  # every hit at least once, then random repeats
             pick[: len(hits)] = rng.permutation(len(hits))
-        points.append(hits[pick])
+        view = hits[pick]
+        if level > 0:
+            try:
+                view = noisy_view(hits, T_obj_cam, K, (cfg.height, cfg.width), DepthNoise(),
+                                  noise_rng, level, num_points=cfg.points)
+            except ValueError as e:
+                raise ObjectError(f"view {v}: {e}") from None
+        points.append(view)
         poses.append(T_obj_cam)
         counts.append(len(hits))
     return Views(points=np.asarray(points, dtype=np.float32), T_obj_cam=np.asarray(poses),

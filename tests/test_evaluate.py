@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 import matplotlib.image
 import numpy as np
@@ -44,6 +45,13 @@ def test_summary_names_the_missing_baseline_instead_of_failing(report):
     means = {(g["method"], g["label"]): g["sr_mean"] for g in summary["groups"]}
     assert ("ours", "partial (all views)") in means
     assert summary["config"]["num_grasps"] == 6
+    # per category: the mean over that category's objects of the same rows
+    with open(report / "per_object.csv") as f:
+        rows = list(csv.DictReader(f))
+    for g in summary["per_category"]:
+        srs = [float(r["sr"]) for r in rows if (r["method"], r["label"], r["category"])
+               == (g["method"], g["label"], g["category"])]
+        assert g["objects"] == len(srs) > 0 and g["sr_mean"] == pytest.approx(np.mean(srs))
 
 
 def test_figures_are_written_and_readable(report):
@@ -52,6 +60,26 @@ def test_figures_are_written_and_readable(report):
         image = matplotlib.image.imread(summary["figures"][name])
         assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
         assert image[..., :3].std() > 0.01  # not a blank canvas
+
+
+def test_index_page_links_the_figures_and_a_3d_page_per_drawn_object(report):
+    index = (report / "index.html").read_text()
+    assert "http" not in index and "<table>" in index
+    links = set(re.findall(r'(?:href|src)="([^"]+)"', index))
+    assert {"sr_emd_boxplot.png", "grasps_ours.png", "per_object.csv"} <= links
+    assert all((report / link).is_file() for link in links), links
+    pages = sorted(link for link in links if link.startswith("objects/"))
+    # --render-objects 1: one object per method, at the first cloud setting
+    assert len(pages) == 5, pages
+    for page in pages:
+        text = (report / page).read_text()
+        assert "http" not in text
+        scene = json.loads(re.search(r'<script id="scene" type="application/json">(.*?)'
+                                     r"</script>", text, re.S).group(1))
+        assert scene["colour_by"] == "outcome" and scene["mesh"] is not None
+        assert 0 < scene["grasps"] <= 6 and len(scene["hands"]) == scene["grasps"]
+        if "label-replay" not in page:  # the replay sees no cloud
+            assert scene["points"]
 
 
 def test_the_oracle_beats_an_untrained_model_and_failures_are_split(report):

@@ -1,15 +1,17 @@
-"""``python -m vsigd grasp`` and vsigd.grasping.GraspGenerator on point-cloud files, and the
-errors that bad input gets."""
+"""``python -m vsigd grasp`` and vsigd.grasping.GraspGenerator on point-cloud files and depth
+images, and the errors that bad input gets."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
+from depth_helpers import T_WORLD_CAMERA, box_distance, box_mesh, intrinsics, render, table_mesh
 
 from vsigd.cli import main
 from vsigd.data.shards import ShardReader, load_manifest
-from vsigd.geometry.transforms import validate_transforms
-from vsigd.grasping import GraspGenerator
+from vsigd.geometry.transforms import transform_points, validate_transforms
+from vsigd.grasping import DepthGrasps, FrameWarning, GraspGenerator
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -103,7 +105,157 @@ def test_mesh_gets_simulated_success(tiny_grasp_ebm_ckpt, tiny_dataset, clouds, 
     mesh.export(tmp_path / "object.obj")
     np.save(tmp_path / "cloud.npy", group["pointcloud/full/points"][()][:512])
     out = tmp_path / "grasps.npz"
+    page, picture = tmp_path / "grasps.html", tmp_path / "grasps.png"
     assert _grasp(tiny_grasp_ebm_ckpt, tmp_path / "cloud.npy", out, "--num", "4", "--mesh",
-                  str(tmp_path / "object.obj")) == 0
+                  str(tmp_path / "object.obj"), "--view", str(page),
+                  "--render", str(picture)) == 0
     with np.load(out) as data:
         assert data["success"].shape == (4,) and data["success"].dtype == bool
+        assert data["reason"].shape == (4,)
+        success = data["success"].tolist()
+    # the page and the picture show the grasps, coloured by their simulated outcome
+    text = page.read_text()
+    scene = json.loads(text.split('type="application/json">')[1].split("</script>")[0])
+    assert "http" not in text and scene["grasps"] == 4 and scene["colour_by"] == "outcome"
+    assert [h["success"] for h in scene["hands"]] == success and len(scene["points"]) == 512
+    assert picture.stat().st_size > 10_000
+
+
+# --- depth images -----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def depth_scene():
+    """A ray-cast depth image (metres) of a box on a table, and the box's pixels."""
+    depth, owner = render([box_mesh(), table_mesh()])
+    return depth, owner == 0
+
+
+def _intrinsics_text(k=None):
+    k = intrinsics() if k is None else k
+    return f"{k[0, 0]},{k[1, 1]},{k[0, 2]},{k[1, 2]}"
+
+
+def _save_png(path, array):
+    from PIL import Image
+
+    Image.fromarray(array).save(path)
+    return str(path)
+
+
+def test_depth_command_writes_camera_and_world_grasps(tiny_grasp_ebm_ckpt, depth_scene, tmp_path):
+    depth, _ = depth_scene
+    png = _save_png(tmp_path / "depth.png", np.round(depth * 1000).astype(np.uint16))
+    np.save(tmp_path / "pose.npy", T_WORLD_CAMERA)
+    out = tmp_path / "grasps.npz"
+    assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--depth", png, "--intrinsics",
+                 _intrinsics_text(), "--camera-pose", str(tmp_path / "pose.npy"), "--num", "4",
+                 "--out", str(out)]) == 0
+    with np.load(out) as data:
+        grasps, world, points = data["grasps"], data["grasps_world"], data["points"]
+        config = json.loads(str(data["config"]))
+        assert data["energies"].shape == (4,)
+    validate_transforms(grasps, "camera-frame grasps")
+    np.testing.assert_allclose(world, T_WORLD_CAMERA @ grasps, atol=1e-6)
+    # the segmented object: the box (the 16-bit PNG's millimetres move points < 1.5 mm)
+    assert len(points) > 100 and box_distance(transform_points(T_WORLD_CAMERA, points)).max() \
+        < 1.5e-3
+    assert config["depth_scale"] == 0.001 and config["depth_scale_auto"]
+    assert config["segmentation"] == "table plane" and config["frame"] == "world"
+    assert config["pointcloud"] is None and config["depth"] == png
+    np.testing.assert_allclose(config["T_world_camera"], T_WORLD_CAMERA)
+    # the fitted table (world z = 0, camera frame) the grasps were kept above
+    assert config["table_filter"] and config["table_dropped"] >= 0
+    np.testing.assert_allclose(config["table_plane"]["normal"], T_WORLD_CAMERA[2, :3], atol=0.02)
+    np.testing.assert_allclose(config["table_plane"]["offset"], T_WORLD_CAMERA[2, 3], atol=2e-3)
+
+
+def test_generate_from_depth_answers_in_the_camera_and_the_world_frame(tiny_grasp_ebm_ckpt,
+                                                                       depth_scene):
+    generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt)
+    depth, on_box = depth_scene
+    # the table filter (tests/test_camera.py) off: these are the sampler's grasps as they come
+    result = generator.generate_from_depth(depth, intrinsics(), mask=on_box,
+                                           camera_pose=T_WORLD_CAMERA, num=5, seed=2,
+                                           table_clearance=False)
+    assert isinstance(result, DepthGrasps) and result.grasps_camera.shape == (5, 4, 4)
+    assert len(result.points_camera) == on_box.sum()
+    np.testing.assert_allclose(result.grasps_world, T_WORLD_CAMERA @ result.grasps_camera,
+                               atol=1e-6)
+    # the grasps are those of the world-frame cloud, where a rotate: z model needs them
+    direct, energies = generator.generate(transform_points(T_WORLD_CAMERA, result.points_camera),
+                                          num=5, seed=2)
+    np.testing.assert_allclose(result.grasps_world, direct, atol=1e-6)
+    np.testing.assert_allclose(result.energies, energies, atol=1e-6)
+    # without a pose: sampled in the camera frame; the tiny model was trained with any rotation
+    assert generator.training_rotation == "so3"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FrameWarning)
+        plain = generator.generate_from_depth(depth, intrinsics(), mask=on_box, num=5, seed=2)
+    assert plain.grasps_world is None
+    camera_direct, _ = generator.generate(result.points_camera, num=5, seed=2)
+    np.testing.assert_allclose(plain.grasps_camera, camera_direct, atol=1e-6)
+    generator.training_rotation = "z"
+    with pytest.warns(FrameWarning, match="give the camera pose"):
+        generator.generate_from_depth(depth, intrinsics(), mask=on_box, num=5, seed=2)
+
+
+def test_depth_command_without_a_pose_warns_a_rotate_z_model(tiny_grasp_ebm_ckpt, depth_scene,
+                                                             tmp_path, capsys, monkeypatch):
+    import vsigd.tasks.checkpoints
+
+    monkeypatch.setattr(vsigd.tasks.checkpoints, "training_rotation", lambda path: "z")
+    depth, on_box = depth_scene
+    np.save(tmp_path / "depth.npy", depth.astype(np.float32))
+    np.save(tmp_path / "mask.npy", on_box)
+    out = tmp_path / "grasps.npz"
+    assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--depth",
+                 str(tmp_path / "depth.npy"), "--mask", str(tmp_path / "mask.npy"),
+                 "--intrinsics", _intrinsics_text(), "--num", "3", "--out", str(out)]) == 0
+    assert "warning: the model was trained on objects turned about a vertical z only" \
+        in capsys.readouterr().err
+    with np.load(out) as data:
+        assert data["grasps"].shape == (3, 4, 4) and "grasps_world" not in data
+        assert len(data["points"]) == on_box.sum()
+        config = json.loads(str(data["config"]))
+    assert config["depth_scale"] == 1.0 and config["frame"] == "camera"
+    assert config["segmentation"] == "mask"
+    assert config["table_plane"] is None and config["table_dropped"] == 0  # mask, no pose
+
+
+def test_bad_depth_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, depth_scene, clouds,
+                                                     tmp_path, capsys):
+    depth, on_box = depth_scene
+    png = _save_png(tmp_path / "depth.png", np.round(depth * 1000).astype(np.uint16))
+    np.save(tmp_path / "cloud.npy", clouds[0])
+    small = _save_png(tmp_path / "small.png", np.full((30, 40), 255, np.uint8))
+    empty = _save_png(tmp_path / "empty.png", np.where(depth > 0, 0, 255).astype(np.uint8))
+    sheared = T_WORLD_CAMERA.copy()
+    sheared[0, 1] += 0.2
+    np.save(tmp_path / "sheared.npy", sheared)
+    k = _intrinsics_text()
+    out = tmp_path / "g.npz"
+    cases = [
+        (["--pointcloud", str(tmp_path / "cloud.npy"), "--depth", png, "--intrinsics", k],
+         "give one of --pointcloud and --depth, not both"),
+        ([], "give the object as --pointcloud <cloud file>, or as --depth"),
+        (["--depth", png], "--depth needs --intrinsics"),
+        (["--pointcloud", str(tmp_path / "cloud.npy"), "--mask", small],
+         "--mask apply to --depth only"),
+        (["--depth", png, "--intrinsics", k, "--camera-pose", str(tmp_path / "sheared.npy")],
+         "are not rigid"),
+        (["--depth", png, "--intrinsics", "60,60,320,240"],
+         "intrinsics do not fit the 80 x 60 depth image"),
+        (["--depth", png, "--intrinsics", k, "--mask", small],
+         "mask: 40 x 30 pixels, the depth image 80 x 60"),
+        (["--depth", png, "--intrinsics", k, "--mask", empty], "no valid pixel inside the mask"),
+        (["--depth", png, "--intrinsics", k, "--depth-scale", "1"], "plainly in millimetres"),
+        (["--depth", png, "--intrinsics", k, "--crop", "5,5,5,6,6,6"],
+         "no point of the depth image lies inside the box"),
+        (["--depth", png, "--intrinsics", k, "--crop", "1,2,3"], "expected 6 finite numbers"),
+    ]
+    for extra, message in cases:
+        assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--out", str(out),
+                     *extra]) == 1, message
+        assert message in capsys.readouterr().err, message
+    assert not out.exists()

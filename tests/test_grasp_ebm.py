@@ -215,3 +215,25 @@ def test_training_rotations_of_each_kind():
     assert [rotation_kind(r) for r in (True, False, "z")] == ["so3", "none", "z"]
     with pytest.raises(ValueError, match="rotate must be"):
         rotation_kind("yaw")
+
+
+def test_sdf_values_join_the_inputs_as_the_shape_models_own_sdf(tiny_shape_vae_ckpt):
+    from vsigd.nets.conditioned_energy import hand_features, input_width
+
+    shape = load_task(tiny_shape_vae_ckpt, "shape_vae").net.eval()
+    code = shape.decode(shape.encode(torch.rand(1, 256, 3) - 0.5).mu)
+    points = torch.as_tensor(gripper_query_points("pads", 4), dtype=torch.float32)
+    T = torch.eye(4).repeat(1, 3, 1, 1)
+    T[0, :, :3, 3] = torch.tensor([[0.0, 0.0, -0.1], [0.02, 0.0, -0.08], [0.0, 0.03, -0.12]])
+    scale = torch.tensor([0.2])
+    with torch.no_grad():
+        plain = hand_features(shape, code, T, scale, points, positions=True)
+        with_sdf = hand_features(shape, code, T, scale, points, positions=True, sdf_values=True)
+        queries = (T[0, :, None, :3, :3] @ points[..., None]).squeeze(-1) + T[0, :, None, :3, 3]
+        expected = shape.sdf(code, (queries / scale).reshape(1, -1, 3)).view(1, 3, -1)
+    assert with_sdf.shape[-1] == input_width(shape, True, sdf_values=True) == plain.shape[-1] + 1
+    torch.testing.assert_close(with_sdf[..., 3], expected)  # after the 3 coordinates
+    torch.testing.assert_close(with_sdf[..., :3], plain[..., :3])
+    torch.testing.assert_close(with_sdf[..., 4:], plain[..., 3:])
+    net = GraspEnergyNet("pads", 4, sdf_values=True, hidden=32, layers=2)
+    assert net(with_sdf, torch.zeros(1, 3)).shape == (1, 3)

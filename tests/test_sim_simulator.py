@@ -7,7 +7,7 @@ import trimesh
 from sim_helpers import cube, grasp_at
 
 from vsigd.sim import GraspSimulator, SimConfig
-from vsigd.sim.world import GraspWorld
+from vsigd.sim.world import GraspWorld, finger_force
 
 
 @pytest.fixture(autouse=True)
@@ -95,3 +95,14 @@ def test_config_overrides_and_typos():
         SimConfig(rotation_axis="w")
     with pytest.raises(ValueError, match="time_step"):
         SimConfig(time_step=0.0)
+
+
+def test_the_force_rule_is_linear_at_exponent_one_and_pivots_on_the_reference_mass():
+    linear, steep = SimConfig(), SimConfig(finger_force_exponent=1.5)
+    assert finger_force(linear, 0.013) == pytest.approx(300.0 * 0.013)  # 3.9 N on the 13 g mug
+    ref = linear.force_reference_mass
+    assert finger_force(steep, ref) == pytest.approx(finger_force(linear, ref))
+    # steeper: lighter objects gripped more gently, heavier ones harder, by (m / ref) ** 0.5
+    light, heavy = 0.4 * ref, 4 * ref
+    assert finger_force(steep, light) == pytest.approx(finger_force(linear, light) * 0.4**0.5)
+    assert finger_force(steep, heavy) == pytest.approx(finger_force(linear, heavy) * 2.0)

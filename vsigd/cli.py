@@ -2,8 +2,8 @@
 
 Lightning subcommands (``fit``, ``validate``, ``test``, ``predict``) go to LightningCLI; the
 others (``simulate``, ``reconstruct``, ``grasp``, ``evaluate``, ``evaluate-shapes``,
-``label-grasps``, ``demo``) are plain argparse programs in ``vsigd.commands``. ``main(args)``
-takes an argument list so tests drive the real CLI.
+``label-grasps``, ``demo``, ``view``) are plain argparse programs in ``vsigd.commands``.
+``main(args)`` takes an argument list so tests drive the real CLI.
 Lightning commands also take bare ``key=value`` overrides (``trainer.max_epochs=5``), like
 ``python -m data_prep build``.
 """
@@ -22,6 +22,7 @@ COMMANDS = {
     "evaluate-shapes": "vsigd.commands.evaluate_shapes",
     "label-grasps": "vsigd.commands.label_grasps",
     "demo": "vsigd.commands.demo",
+    "view": "vsigd.commands.view",
 }
 LIGHTNING_COMMANDS = ("fit", "validate", "test", "predict")
 

@@ -13,6 +13,26 @@ objects turned about the vertical only, so give it clouds in a gravity-aligned f
 (a robot's world or base frame; a camera cloud moved by the camera's pose); a model trained with
 ``rotate: true`` takes clouds in any frame.
 
+From a depth camera: ``generate_from_depth`` turns a depth image into the object's points
+(vsigd.data.camera, vsigd.data.segmentation when no mask is given) and samples grasps for them:
+
+    result = generator.generate_from_depth(depth, (fx, fy, cx, cy), mask=mask,
+                                           depth_scale=0.001, camera_pose=T_world_camera)
+    result.grasps_camera  # (num, 4, 4) T_camera_grasp, OpenCV camera frame (z forward)
+    result.grasps_world   # (num, 4, 4) T_world_grasp = T_world_camera @ T_camera_grasp
+    result.energies       # (num,) scores, as generate's
+    result.points_camera  # (P, 3) the object's points the grasps were sampled for
+
+With a camera pose the grasps are sampled in the world frame (the cloud moved by the pose), as a
+``rotate: z`` model needs; without one they are sampled in the camera frame, ``grasps_world``
+is None, and a ``rotate: z`` model gets a FrameWarning.
+
+The model sees the object's points only, not the table, so some of its grasps come from under
+it. Where the table is known, ``result.table_plane`` (normal, offset) in the camera frame --
+fitted by the segmentation, else with a camera pose the world's level plane under the object's
+lowest points -- grasps whose hand reaches below it are dropped and more are sampled in their
+place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts them).
+
 ``generate`` also takes a list of clouds and then samples all objects in one batch, returning
 (B, num, 4, 4) grasps and (B, num) energies.
 
@@ -27,26 +47,68 @@ success instead, and the scores are minus its log-probability:
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
 from vsigd.data.pointcloud_files import validate_point_cloud
+from vsigd.geometry import gripper
+from vsigd.geometry.transforms import invert, transform_points
 from vsigd.sampling.gropt import GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig
 from vsigd.sampling.selection import SelectionConfig
 
 # An encoder needs enough points to see a shape (vsigd.commands.reconstruct uses the same floor).
 MIN_POINTS = 32
+# A hand point may lie this far below the table plane before its grasp is dropped: the plane is
+# known to a few millimetres (1-3 mm of depth noise, a camera pose a degree off tilts it by
+# ~2 mm across a hand), and a grasp of an object's base must be free to reach down to it.
+TABLE_MARGIN_M = 0.005
+# Rounds that refill dropped grasps sample 2x, then 4x the grasps asked for: where fewer than a
+# quarter clear the table, the plane, the pose or the model is at fault, not the sample size.
+MAX_TABLE_OVERSAMPLE = 4
+
+
+class FrameWarning(UserWarning):
+    """Grasps sampled in a frame the model was not trained for (a camera frame for a model
+    that has seen z-up objects only)."""
+
+
+class TableWarning(UserWarning):
+    """Fewer grasps than asked for keep the hand clear of the table."""
+
+
+@dataclasses.dataclass
+class DepthGrasps:
+    """Grasps for a depth image (``GraspGenerator.generate_from_depth``), best first."""
+
+    grasps_camera: np.ndarray  # (num, 4, 4) T_camera_grasp, metres, OpenCV camera frame
+    grasps_world: np.ndarray | None  # (num, 4, 4) T_world_grasp; None without a camera pose
+    energies: np.ndarray  # (num,) the scores they are ranked by, as generate's
+    points_camera: np.ndarray  # (P, 3) the object's points they were sampled for, camera frame
+    # the table as (normal, offset), camera frame: points @ normal + offset is the height above it
+    table_plane: tuple[np.ndarray, float] | None = None
+    table_dropped: int = 0  # grasps ranked above the last one returned, dropped under the table
+
+
+def clears_table(grasps_camera: np.ndarray, plane, margin: float = TABLE_MARGIN_M) -> np.ndarray:
+    """(N,) bool: the grasps (N, 4, 4) T_camera_grasp whose open Panda hand (palm, fingers and
+    the closing region) lies nowhere more than ``margin`` below the table ``plane``."""
+    normal, offset = plane
+    return gripper.lowest_heights(grasps_camera, normal, offset) >= -margin
 
 
 class GraspGenerator:
     def __init__(self, task, gripper_sdf=None, sampler: LangevinConfig | None = None,
                  gropt: GrOptConfig | None = None, selection: SelectionConfig | None = None,
-                 critic=None):
+                 critic=None, training_rotation: str | None = None):
         """``task``: a trained vsigd.tasks.grasp_ebm.GraspEBMTask; ``gripper_sdf``: a
         GripperSDFNet (needed for GrOpt); ``sampler``, ``gropt``, ``selection``: override the
         checkpoint's; ``critic``: a trained vsigd.tasks.grasp_critic.GraspCriticTask that ranks
-        the candidates (used by ``generate`` unless ``use_critic=False``)."""
+        the candidates (used by ``generate`` unless ``use_critic=False``);
+        ``training_rotation``: the ``rotate`` of the task's training data (one of
+        vsigd.data.items.ROTATIONS, None when unknown), which says the frames it can take."""
+        self.training_rotation = training_rotation
         self.task = task.eval()
         self.gripper_sdf = gripper_sdf.eval() if gripper_sdf is not None else None
         self.critic = critic.eval() if critic is not None else None
@@ -64,7 +126,7 @@ class GraspGenerator:
         ``sampler`` / ``gropt`` / ``selection``: overrides of single settings, e.g.
         {"num_levels": 30} or {"oversample": 1}.
         """
-        from vsigd.tasks.checkpoints import load_task
+        from vsigd.tasks.checkpoints import load_task, training_rotation
 
         task = load_task(ckpt, "grasp_ebm", map_location=device).to(device)
         sdf = None
@@ -74,7 +136,8 @@ class GraspGenerator:
             critic = load_task(critic, "grasp_critic", map_location=device).to(device)
         return cls(task, sdf, _override(task.sampler, sampler, "sampler"),
                    _override(task.gropt, gropt, "gropt"),
-                   _override(task.selection, selection, "selection"), critic)
+                   _override(task.selection, selection, "selection"), critic,
+                   training_rotation(ckpt))
 
     def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
                  progress: bool = False, energy_model=None, use_critic: bool = True,
@@ -108,6 +171,77 @@ class GraspGenerator:
             critic=self.critic if use_critic else None, seed=seed, progress=progress,
             energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0)
         return (grasps[0], energies[0]) if single else (grasps, energies)
+
+    def generate_from_depth(self, depth, intrinsics, mask=None, depth_scale: float = 1.0,
+                            camera_pose=None, crop=None, num: int = 100,
+                            table_clearance: bool = True, **generate_kwargs) -> DepthGrasps:
+        """Sample ``num`` grasps for the object a depth camera sees.
+
+        ``depth``: (H, W), times ``depth_scale`` in metres (0.001 for the millimetres of a
+        uint16 PNG), zero or non-finite for no reading; ``intrinsics``: (fx, fy, cx, cy) or a
+        3 x 3 K; ``mask``: (H, W), nonzero on the object's pixels; ``camera_pose``: the 4 x 4
+        T_world_camera of a z-up, gravity-aligned world; ``crop``: (xmin, ymin, zmin, xmax,
+        ymax, zmax) metres, a box around the object (world frame with a pose, else camera
+        frame). Without ``mask`` and ``crop`` the object is the largest thing standing on the
+        dominant plane (vsigd.data.segmentation). ``table_clearance``: drop the grasps whose
+        hand reaches below the table (where one is known: the fitted plane, else with a pose the
+        level plane under the object) and sample more in their place, with a TableWarning when
+        fewer than ``num`` remain. ``generate_kwargs`` go to ``generate`` (``seed`` also seeds
+        the plane fit).
+        """
+        from vsigd.data.camera import camera_pose_matrix, depth_to_points
+        from vsigd.data.segmentation import level_plane_under, object_points
+
+        pose = None if camera_pose is None else camera_pose_matrix(camera_pose)
+        points = depth_to_points(depth, intrinsics, mask=mask, depth_scale=depth_scale)
+        plane = None
+        if mask is None or crop is not None:
+            points, plane = object_points(points, pose, crop, seed=generate_kwargs.get("seed", 0))
+        if len(points) < MIN_POINTS:
+            raise ValueError(f"depth: {len(points)} points on the object, fewer than the "
+                             f"{MIN_POINTS} the model needs (the object is small or far in the "
+                             "image: a tighter mask or crop, or a closer, finer camera)")
+        if plane is None and pose is not None:  # a mask or a crop: no table was fitted
+            plane = level_plane_under(points, pose)
+        if pose is None and self.training_rotation == "z":
+            warnings.warn("the model was trained on objects turned about a vertical z "
+                          "only (rotate: z), but without a camera pose its cloud comes in "
+                          "the camera's frame (z forward): give the camera pose "
+                          "T_world_camera of a z-up world (--camera-pose) for grasps it "
+                          "was trained for", FrameWarning, stacklevel=2)
+        # with a pose, sampled in the world's frame; else in the camera's
+        T_cloud_camera = np.eye(4) if pose is None else pose
+        grasps, energies, dropped = self._generate_clear(
+            transform_points(T_cloud_camera, points), num, invert(T_cloud_camera),
+            plane if table_clearance else None, generate_kwargs)
+        return DepthGrasps(invert(T_cloud_camera) @ grasps, None if pose is None else grasps,
+                           energies, points, plane, dropped)
+
+    def _generate_clear(self, cloud, num: int, T_camera_cloud, plane, generate_kwargs):
+        """``generate``'s best ``num`` grasps for ``cloud`` that clear the table ``plane``
+        (camera frame; None: all grasps), from up to MAX_TABLE_OVERSAMPLE x as many candidates:
+        (grasps, scores, how many ranked above the last one kept were dropped)."""
+        factor = 1
+        while True:
+            grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
+            if plane is None:
+                return grasps, energies, 0
+            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane))
+            if len(clear) >= num or factor >= MAX_TABLE_OVERSAMPLE:
+                break
+            factor *= 2
+        kept = clear[:num]
+        dropped = (kept[-1] + 1 if len(kept) == num else len(grasps)) - len(kept)
+        message = (f"{dropped} of the {len(grasps)} grasps sampled put the hand more than "
+                   f"{TABLE_MARGIN_M * 1000:g} mm below the table plane (a wrong camera pose, "
+                   "a wrong table, or a model that does not know this view); "
+                   "table_clearance=False (--no-table-filter) keeps them")
+        if not len(kept):
+            raise ValueError(f"table: no grasp clears the table: {message}")
+        if len(kept) < num:
+            warnings.warn(f"table: only {len(kept)} of the {num} grasps asked for clear the "
+                          f"table: {message}", TableWarning, stacklevel=3)
+        return grasps[kept], energies[kept], int(dropped)
 
 
 def _override(config, changes: dict | None, name: str):

@@ -4,7 +4,9 @@ Every ``every_n_epochs`` the task samples ``num_grasps`` grasps for each of ``nu
 validation objects (from their ``num_points``-point fixed clouds, all objects in one batch),
 the simulator judges them in ``workers`` processes, and ``val/sr``, ``val/emd`` and
 ``val/emd_self`` (the reference-against-itself floor) are logged, with a picture of the grasps
-(green held, red lost) in ``run_dir/previews`` and in wandb when it logs.
+(green held, red lost) in ``run_dir/previews`` and in wandb when it logs; wandb also gets
+each drawn object as a 3D scene (its cloud and the grasps' hands and closing boxes, coloured by
+outcome) under ``val/grasps_3d``.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import lightning as L
 import numpy as np
 
-from vsigd.callbacks.common import due, log_figure, preview_path
+from vsigd.callbacks.common import due, log_figure, log_objects3d, preview_path
 from vsigd.data.objects import read_object
 from vsigd.metrics.emd import emd_episodes
 from vsigd.plots.grasps import plot_grasp_panels
@@ -42,7 +44,7 @@ class GraspValidationCallback(L.Callback):
         grasps, _ = pl_module.sample_grasps(clouds, self.num_grasps)
         simulator = GraspSimulator(self.sim_config)
         srs, emds, floors, panels = [], [], [], []
-        for obj, G in zip(objects, grasps, strict=True):
+        for obj, cloud, G in zip(objects, clouds, grasps, strict=True):
             result = simulator.evaluate(obj.mesh, G, mass=obj.mass, friction=obj.friction,
                                         workers=self.workers)
             scores = emd_episodes(G, obj.successful_grasps, episodes=5)
@@ -51,8 +53,11 @@ class GraspValidationCallback(L.Callback):
             floors.append(scores["emd_self"])
             if len(panels) < self.render:
                 panels.append({"title": f"{obj.object_id}\nSR {result.success_rate:.2f}",
-                               "mesh": obj.mesh, "grasps": G, "success": result.success})
+                               "mesh": obj.mesh, "grasps": G, "success": result.success,
+                               "cloud": cloud})
         pl_module.log_dict({"val/sr": float(np.mean(srs)), "val/emd": float(np.nanmean(emds)),
                             "val/emd_self": float(np.nanmean(floors))}, rank_zero_only=True)
         path = plot_grasp_panels(panels, preview_path(trainer, "grasps"))
         log_figure(trainer, "val/grasps", path)
+        log_objects3d(trainer, "val/grasps_3d",
+                      [(p["cloud"], p["grasps"], p["success"]) for p in panels])

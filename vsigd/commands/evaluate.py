@@ -61,6 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--partial", action="store_true", help="also single-view partial clouds")
     p.add_argument("--partial-views", type=int, default=2,
                    help="views per object with --partial (default 2)")
+    p.add_argument("--noise", type=float, default=0.0, metavar="LEVEL",
+                   help="with --partial: the views as a depth sensor at this level sees them "
+                        "(vsigd.data.depth_noise: 1 = a RealSense D435, 2 twice as noisy; "
+                        "seeded by --seed, object and view; default 0: the clean views)")
     p.add_argument("--gropt", action="store_true", help="also ours + GrOpt (needs --gripper-sdf)")
     p.add_argument("--gripper-sdf", help="GripperSDF checkpoint for GrOpt")
     p.add_argument("--critic", help="GraspCritic checkpoint: also ours (+gropt) ranked by it")
@@ -150,6 +154,11 @@ def check_args(args):
         raise ValueError(f"--num-grasps must be positive, got {args.num_grasps}")
     if args.gropt and not args.gripper_sdf:
         raise ValueError("--gropt needs --gripper-sdf (a GripperSDF checkpoint)")
+    if not 0 <= args.noise < float("inf"):
+        raise ValueError(f"--noise must be a level >= 0 (0: clean views, 1: a depth sensor), "
+                         f"got {args.noise}")
+    if args.noise > 0 and not args.partial:
+        raise ValueError("--noise applies to single views: add --partial")
     for flag in ("ckpt", "gripper_sdf", "baseline_ckpt", "critic"):
         path = getattr(args, flag)
         if path and not Path(path).is_file():
@@ -159,7 +168,7 @@ def check_args(args):
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from vsigd.data.shards import load_manifest, split_objects
-    from vsigd.evaluation.report import format_table, write_report
+    from vsigd.evaluation.report import format_category_table, format_table, write_report
     from vsigd.evaluation.runner import evaluate_objects, plan_settings
 
     try:
@@ -167,7 +176,12 @@ def main(argv=None) -> int:
         objects = split_objects(load_manifest(args.data), args.split)[: args.limit]
         if not objects:
             raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
-        settings = plan_settings(args.num_points, args.partial_views if args.partial else 0)
+        settings = plan_settings(args.num_points, args.partial_views if args.partial else 0,
+                                 args.noise)
+        if args.noise:
+            from vsigd.data.depth_noise import dataset_view_camera
+
+            dataset_view_camera(args.data)  # an error now if the views' cameras are unknown
         if args.dry_run:
             print(f"would evaluate {len(objects)} {args.split} objects of {args.data} at "
                   f"{', '.join(s.label for s in settings)}, {args.num_grasps} grasps each, "
@@ -183,10 +197,13 @@ def main(argv=None) -> int:
     rows, panels = evaluate_objects(args.data, args.split, methods.methods, settings,
                                     args.num_grasps, GraspSimulator({"protocol": args.protocol}),
                                     args.workers, args.limit,
-                                    render_objects=args.render_objects)
+                                    render_objects=args.render_objects, seed=args.seed)
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start
     summary = write_report(args.out, rows, methods.missing, config, panels)
     print(format_table(summary["groups"], methods.missing))
-    print(f"report written to {args.out} ({config['seconds']:.0f} s)")
+    if len({g["category"] for g in summary["per_category"]}) > 1:
+        print("\nSR per object category\n" + format_category_table(summary["per_category"]))
+    print(f"report written to {args.out} ({config['seconds']:.0f} s); open {summary['index']} "
+          "in a browser for the table, figures and 3D grasp pages")
     return 0

@@ -1,4 +1,4 @@
-"""``python -m vsigd grasp``: grasps for a point cloud with a trained GraspEBM.
+"""``python -m vsigd grasp``: grasps for a point cloud or a depth image with a trained GraspEBM.
 
     python -m vsigd grasp --ckpt runs/grasp_ebm/checkpoints/last.ckpt --pointcloud scan.ply \\
         --num 100 [--gropt --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt] \\
@@ -10,7 +10,29 @@ the grasps the cloud does not rule out first, each group lowest score first), wi
 the candidates ranked by the grasp critic instead (``energies`` then hold minus its
 log-probability of success, and
 ``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
-simulator, and ``config`` (the settings used, as JSON).
+simulator (and ``reason`` (N,), its verdict: success, slipped, ...), and ``config`` (the
+settings used, as JSON). ``--view grasps.html`` and ``--render grasps.png`` also draw them
+(``python -m vsigd view`` does the same for a written file).
+
+From a depth camera, instead of --pointcloud:
+
+    python -m vsigd grasp --ckpt runs/grasp_ebm/checkpoints/last.ckpt --depth depth.png \\
+        --intrinsics 615.2,615.4,321.7,238.9 --camera-pose T_world_camera.npy \\
+        [--mask mask.png | --crop xmin,ymin,zmin,xmax,ymax,zmax] [--depth-scale 0.001] \\
+        --out grasps.npz
+
+The depth image (16-bit PNG or .npy; zero = no reading) becomes points in the OpenCV camera
+frame (x right, y down, z forward). The object's points are the --mask's pixels, or those
+inside --crop (metres; in the world frame with --camera-pose, else the camera frame), or else
+the largest thing standing on the dominant plane (the table). --intrinsics takes fx,fy,cx,cy
+or a K.json. With --camera-pose (a rigid 4 x 4 T_world_camera of a z-up world, .npy/.txt/.json)
+grasps are sampled in the world frame, as a model trained with rotate: z needs; without it in
+the camera frame (with a warning for such a model). Then ``grasps`` are T_camera_grasp,
+``grasps_world`` (with a pose) T_world_grasp, and ``points`` the object's points used (camera
+frame); --mesh is taken in the frame the grasps were sampled in (the world's with a pose).
+Grasps whose hand reaches below the table (the fitted plane, or with --camera-pose and a mask or
+crop the level plane under the object) are dropped and resampled, unless --no-table-filter;
+the config holds the plane (``table_plane``, camera frame) and how many were dropped.
 """
 
 from __future__ import annotations
@@ -27,8 +49,32 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vsigd grasp", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ckpt", required=True, help="a GraspEBM checkpoint (stage grasp_ebm)")
-    p.add_argument("--pointcloud", required=True,
-                   help="the object's points in metres: .npy, .npz, .ply, .xyz or .pcd")
+    p.add_argument("--pointcloud", default=None,
+                   help="the object's points in metres: .npy, .npz, .ply, .xyz or .pcd (or give "
+                        "--depth)")
+    depth = p.add_argument_group("depth camera input (instead of --pointcloud)")
+    depth.add_argument("--depth", default=None,
+                       help="a depth image: 16-bit PNG or .npy (H, W), zero = no reading")
+    depth.add_argument("--intrinsics", default=None,
+                       help="the depth camera's fx,fy,cx,cy (pixels) or a .json with K; "
+                            "required with --depth")
+    depth.add_argument("--mask", default=None,
+                       help="PNG or .npy of the depth image's size, nonzero on the object "
+                            "(default: --crop, else the largest thing on the table plane)")
+    depth.add_argument("--depth-scale", type=float, default=None,
+                       help="metres per depth unit (default: by the image's type, 0.001 for "
+                            "integer depth (millimetres, as 16-bit PNGs of RealSense, Kinect "
+                            "and ZED hold) and 1 for float depth (metres); TUM RGB-D PNGs: "
+                            "0.0002)")
+    depth.add_argument("--camera-pose", default=None,
+                       help="4 x 4 T_world_camera (.npy, .txt or .json) of a z-up world: grasps "
+                            "are sampled in the world frame and written in both")
+    depth.add_argument("--crop", default=None, metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
+                       help="keep the points inside this box, metres (world frame with "
+                            "--camera-pose, else camera frame)")
+    depth.add_argument("--no-table-filter", dest="table_filter", action="store_false",
+                       help="keep grasps whose hand reaches below the table plane (by default "
+                            "they are dropped and more are sampled in their place)")
     p.add_argument("--num", type=int, default=100, help="grasps to sample (default 100)")
     p.add_argument("--gropt", action="store_true",
                    help="refine with GrOpt (collision and pinch costs); needs --gripper-sdf")
@@ -37,12 +83,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a GraspCritic checkpoint (stage grasp_critic): rank the candidates by "
                         "its predicted success")
     p.add_argument("--mesh", default=None,
-                   help="the object's mesh (metres, the cloud's frame): simulate every grasp")
+                   help="the object's mesh (metres, the cloud's frame; with --depth the camera's, "
+                        "or the world's with --camera-pose): simulate every grasp")
     p.add_argument("--mass", type=float, default=None, help="kg, for --mesh (default: from "
                    "the simulator's density)")
     p.add_argument("--friction", type=float, default=None, help="for --mesh (default: the "
                    "simulator's)")
     p.add_argument("--out", required=True, help=".npz file to write")
+    p.add_argument("--view", default=None, metavar="PAGE.html",
+                   help="also write a 3D page of the grasps (one file, no network: open it from "
+                        "disk); coloured by simulated outcome with --mesh, else by energy")
+    p.add_argument("--render", default=None, metavar="PICTURE.png",
+                   help="also write a PNG of the grasps from three sides, coloured as --view")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
@@ -74,7 +126,80 @@ def _simulate(mesh_path, grasps, mass, friction):
     except Exception as e:  # trimesh raises many types for unreadable files
         raise ValueError(f"mesh {mesh_path} could not be read: {e}") from e
     result = GraspSimulator().evaluate(mesh, grasps, mass=mass, friction=friction)
-    return np.asarray(result.success, dtype=bool)
+    return np.asarray(result.success, dtype=bool), np.asarray(result.reason, dtype=str)
+
+
+DEPTH_OPTIONS = ("intrinsics", "mask", "depth_scale", "camera_pose", "crop")
+
+
+def input_error(args) -> str | None:
+    """What is wrong with the choice of input (--pointcloud or --depth and its options)."""
+    if args.pointcloud and args.depth:
+        return "give one of --pointcloud and --depth, not both"
+    if not args.pointcloud and not args.depth:
+        return ("give the object as --pointcloud <cloud file>, or as --depth <depth image> "
+                "--intrinsics fx,fy,cx,cy")
+    if args.depth and not args.intrinsics:
+        return ("--depth needs --intrinsics: the depth camera's fx,fy,cx,cy in pixels, or a "
+                "K.json (from the camera's calibration or SDK)")
+    given = [f"--{o.replace('_', '-')}" for o in DEPTH_OPTIONS if getattr(args, o) is not None]
+    given += [] if args.table_filter else ["--no-table-filter"]
+    if args.pointcloud and given:
+        return f"{', '.join(given)} apply to --depth only; a --pointcloud is used as it is"
+    return None
+
+
+def depth_inputs(args) -> dict:
+    """The keyword arguments of GraspGenerator.generate_from_depth from the command's files."""
+    from vsigd.data import camera
+    from vsigd.data.segmentation import parse_crop
+
+    depth = camera.load_depth_image(args.depth)
+    scale = args.depth_scale if args.depth_scale is not None else camera.auto_depth_scale(depth)
+    pose = camera.load_camera_pose(args.camera_pose) if args.camera_pose else None
+    return {"depth": depth, "intrinsics": camera.load_intrinsics(args.intrinsics),
+            "mask": camera.load_mask(args.mask) if args.mask else None, "depth_scale": scale,
+            "camera_pose": pose, "crop": parse_crop(args.crop) if args.crop else None}
+
+
+def generate_from_depth(generator, inputs: dict, args):
+    """generator.generate_from_depth, its frame and table warnings printed as the command's
+    own."""
+    import warnings
+
+    from vsigd.grasping import FrameWarning, TableWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FrameWarning)
+        warnings.simplefilter("always", TableWarning)
+        result = generator.generate_from_depth(**inputs, num=args.num, gropt=args.gropt,
+                                               seed=args.seed, progress=args.progress,
+                                               table_clearance=args.table_filter)
+    for w in caught:
+        if issubclass(w.category, FrameWarning | TableWarning):
+            print(f"warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return result
+
+
+def depth_config(args, inputs: dict, result) -> dict:
+    """The depth options as used, and the table the grasps were kept clear of, for the output's
+    config."""
+    segmentation = ("mask" if args.mask else "crop" if args.crop else "table plane")
+    plane = None if result.table_plane is None else {
+        "normal": np.asarray(result.table_plane[0]).tolist(),
+        "offset": float(result.table_plane[1])}
+    return {"depth": args.depth, "intrinsics": inputs["intrinsics"].tolist(),
+            "table_filter": args.table_filter, "table_plane": plane,
+            "table_dropped": result.table_dropped,
+            "mask": args.mask, "depth_scale": inputs["depth_scale"],
+            "depth_scale_auto": args.depth_scale is None, "camera_pose": args.camera_pose,
+            "T_world_camera": None if inputs["camera_pose"] is None
+            else inputs["camera_pose"].tolist(),
+            "crop": None if inputs["crop"] is None else inputs["crop"].ravel().tolist(),
+            "segmentation": segmentation + (" + crop" if args.mask and args.crop else ""),
+            "frame": "world" if args.camera_pose else "camera"}
 
 
 def main(argv=None) -> int:
@@ -86,6 +211,10 @@ def main(argv=None) -> int:
     if args.num < 1:
         print(f"error: --num must be at least 1, got {args.num}", file=sys.stderr)
         return 1
+    problem = input_error(args)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 1
     if args.gropt and not args.gripper_sdf:
         print("error: --gropt needs --gripper-sdf <GripperSDF checkpoint> (train one with "
               "python -m vsigd fit --config configs/gripper_sdf.yaml)", file=sys.stderr)
@@ -95,17 +224,26 @@ def main(argv=None) -> int:
 
         torch.set_num_threads(args.threads)
     try:
-        points = load_point_cloud(args.pointcloud)
+        inputs = depth_inputs(args) if args.depth else None
+        points = load_point_cloud(args.pointcloud) if inputs is None else None
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
             selection=selection_override(args.oversample), critic=args.critic)
-        grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
-                                              seed=args.seed, progress=args.progress)
-        out = {"grasps": grasps, "energies": energies}
+        if inputs is None:
+            grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
+                                                  seed=args.seed, progress=args.progress)
+            out = {"grasps": grasps, "energies": energies}
+        else:
+            result = generate_from_depth(generator, inputs, args)
+            grasps, energies = result.grasps_camera, result.energies
+            out = {"grasps": grasps, "energies": energies, "points": result.points_camera}
+            if result.grasps_world is not None:
+                out["grasps_world"] = result.grasps_world
         if args.critic:
             out["success_prob"] = np.exp(-energies)
-        if args.mesh:
-            out["success"] = _simulate(args.mesh, grasps, args.mass, args.friction)
+        if args.mesh:  # in the frame the grasps were sampled in
+            out["success"], out["reason"] = _simulate(
+                args.mesh, out.get("grasps_world", grasps), args.mass, args.friction)
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -115,6 +253,8 @@ def main(argv=None) -> int:
               "sampler": dataclasses.asdict(generator.sampler),
               "gropt_config": dataclasses.asdict(generator.gropt),
               "selection": dataclasses.asdict(generator.selection)}
+    if inputs is not None:
+        config.update(depth_config(args, inputs, result))
     out["config"] = np.array(json.dumps(config))
     with atomic_path(args.out, suffix=".npz") as tmp:
         np.savez(tmp, **out)
@@ -127,4 +267,13 @@ def main(argv=None) -> int:
     if "success" in out:
         line += f", simulated success rate {out['success'].mean():.2f}"
     print(line)
+    if args.view or args.render:
+        from vsigd.commands.view import write_views
+
+        try:  # the cloud the generator used: the loaded one, else the file's depth points
+            for path in write_views(args.out, points, args.mesh, args.view, args.render):
+                print(f"wrote {path}")
+        except (OSError, ValueError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 1
     return 0

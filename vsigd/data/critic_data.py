@@ -15,7 +15,8 @@ when the object has no grasp of the other):
 As in vsigd.data.grasp_data: the normalisation is fitted to the cloud the item shows (and fitted
 again after a batch's clouds are cut, RefitCollate), grasps are returned as ``T_ctr_grasp`` (the
 object frame moved to that centre, metres), and training items get a random rotation about the
-object's centre, applied to the cloud and the grasps alike.
+object's centre, applied to the cloud and the grasps alike; ``view_noise`` makes the partial
+views noisy on the fly (vsigd.data.grasp_data.ViewNoise).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from vsigd.data.grasp_data import RefitCollate, grasp_item
+from vsigd.data.grasp_data import RefitCollate, ViewNoise, grasp_item
 from vsigd.data.items import CloudSpec, ObjectItems, SplitDataModule, rotation_kind
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.geometry import gripper
@@ -124,13 +125,15 @@ def _draw(stored: np.ndarray, extra: np.ndarray, num: int, extra_fraction: float
 class GraspCriticDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 64,
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0, extra: dict | None = None, extra_fraction: float = 0.5):
+                 seed: int = 0, extra: dict | None = None, extra_fraction: float = 0.5,
+                 view_noise: float = 0.0):
         if num_grasps < 2:
             raise ValueError(f"num_grasps must be at least 2 (a success and a failure), got "
                              f"{num_grasps}")
         if not 0 <= extra_fraction <= 1:
             raise ValueError(f"extra_fraction must be in [0, 1], got {extra_fraction}")
         manifest = load_manifest(root)
+        self.view_noise = ViewNoise(root, manifest, view_noise)
         objects = split_objects(manifest, split)
         self.extra = extra or {}
         counts = [manifest["objects"][oid].get("counts", {}).get("grasps", 1)
@@ -161,7 +164,8 @@ class GraspCriticDataset(ObjectItems):
             views = np.flatnonzero(valid.any(axis=1))
             if len(views):  # a view that sees none of the successes teaches nothing
                 v = int(rng.choice(views))
-                cloud = group["pointcloud/partial/points"][v].astype(np.float64)
+                cloud = self.view_noise(group["pointcloud/partial/points"][v].astype(np.float64),
+                                        group, v, rng)
                 positives = T[valid[v]]
                 if len(extra_positives):  # those valid for the view, by view_mask's rule:
                     # the closing region holds a point of it
@@ -196,7 +200,8 @@ class GraspCriticDataModule(SplitDataModule):
                  num_points: int | list[int] = 1024, num_grasps: int = 64, cloud: str = "mixed",
                  partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0,
-                 extra_labels: str | None = None, extra_fraction: float = 0.5):
+                 extra_labels: str | None = None, extra_fraction: float = 0.5,
+                 view_noise: float = 0.0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -209,6 +214,8 @@ class GraspCriticDataModule(SplitDataModule):
                 samples, simulator-labelled), or None for the dataset's labels alone.
             extra_fraction: share of each class drawn from the extra labels where an object
                 has some.
+            view_noise: partial views as a depth sensor at this level would see them
+                (vsigd.data.grasp_data.GraspDataModule's view_noise; 0 = off).
         """
         super().__init__()
         self.save_hyperparameters()
@@ -227,7 +234,8 @@ class GraspCriticDataModule(SplitDataModule):
     def _dataset(self, split: str, repeats: int = 1):
         h = self.hparams
         dataset = GraspCriticDataset(h.root, split, self.max_points, h.num_grasps, self.cloud,
-                                     h.rotate, repeats, h.seed, self.extra, h.extra_fraction)
+                                     h.rotate, repeats, h.seed, self.extra, h.extra_fraction,
+                                     h.view_noise)
         if dataset.skipped:
             warnings.warn(f"{h.root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"labelled grasp left out: {', '.join(dataset.skipped[:10])}",

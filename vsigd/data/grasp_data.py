@@ -5,7 +5,10 @@ views) and ``num_grasps`` of its successful grasps; with a partial view only the
 for that view (``grasps/view_mask``) are used, as in the paper. The normalised frame is fitted
 to the cloud (as at inference), and the grasps are returned as ``T_ctr_grasp``: in metres, in the
 object frame translated to that normalisation's centre (vsigd.diffusion.lie). Training items get
-a random rotation about the object's centre, applied to the cloud and the grasps alike.
+a random rotation about the object's centre, applied to the cloud and the grasps alike. With
+``view_noise`` > 0 the partial views are made noisy on the fly, as a depth sensor at that level
+would see them (vsigd.data.depth_noise): a fresh draw for each training item, the same draws
+in every validation.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import warnings
 import numpy as np
 import torch
 
+from vsigd.data.depth_noise import DepthNoise, check_level, dataset_view_camera, noisy_view
 from vsigd.data.items import (
     CloudSpec,
     ObjectItems,
@@ -62,11 +66,33 @@ def grasp_item(object_id: str, group, points: np.ndarray, grasps: np.ndarray, rn
     }
 
 
+class ViewNoise:
+    """Partial views made noisy on the fly: ``level`` (0: off) of a DepthNoise, with the cameras
+    of the dataset's build config."""
+
+    def __init__(self, root, manifest: dict, level: float = 0.0):
+        self.level = check_level(level, "view_noise")
+        self.noise = DepthNoise()
+        self.camera = dataset_view_camera(root, manifest) if self.level > 0 else None
+        built = float(((manifest.get("config") or {}).get("views") or {}).get("noise") or 0.0)
+        if self.level > 0 and built > 0:
+            warnings.warn(f"{root}: its views are noisy already (views.noise = {built:g}); "
+                          f"view_noise = {self.level:g} adds more", stacklevel=3)
+
+    def __call__(self, points: np.ndarray, group, view: int, rng) -> np.ndarray:
+        if self.level == 0:
+            return points
+        K, shape = self.camera
+        T_obj_cam = group["pointcloud/partial/camera_poses"][view]
+        return noisy_view(points, T_obj_cam, K, shape, self.noise, rng, self.level)
+
+
 class GraspDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 32,
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0):
+                 seed: int = 0, view_noise: float = 0.0):
         manifest = load_manifest(root)
+        self.view_noise = ViewNoise(root, manifest, view_noise)
         objects = split_objects(manifest, split)
         counts = _successes(root, manifest, objects)
         self.skipped = [oid for (oid, _), n in zip(objects, counts, strict=True) if n == 0]
@@ -93,7 +119,7 @@ class GraspDataset(ObjectItems):
             if len(views):  # a view that sees none of the successful grasps teaches nothing
                 v = int(rng.choice(views))
                 keep = valid[v]
-                cloud = group["pointcloud/partial/points"][v]
+                cloud = self.view_noise(group["pointcloud/partial/points"][v], group, v, rng)
             else:
                 partial = False
         if not partial:
@@ -138,7 +164,7 @@ class GraspDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
                  partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0):
+                 seed: int = 0, view_noise: float = 0.0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -151,6 +177,10 @@ class GraspDataModule(SplitDataModule):
             rotate: training items turned about the object's centre: true / "so3" (any
                 rotation), "z" (about the vertical: clouds in a z-up frame at inference),
                 false / "none" (vsigd.data.items.ROTATIONS).
+            view_noise: partial views as a depth sensor at this level would see them, drawn
+                afresh for every item (vsigd.data.depth_noise: 1 = a RealSense D435, 2 twice
+                as noisy; 0 = the stored views as they are). Needs the views' cameras in the
+                dataset's build config.
         """
         super().__init__()
         self.save_hyperparameters()
@@ -160,7 +190,7 @@ class GraspDataModule(SplitDataModule):
     def _dataset(self, split: str, repeats: int = 1):
         h = self.hparams
         dataset = GraspDataset(h.root, split, self.max_points, h.num_grasps, self.cloud,
-                               h.rotate, repeats, h.seed)
+                               h.rotate, repeats, h.seed, h.view_noise)
         if dataset.skipped:
             warnings.warn(f"{h.root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"successful grasp left out: {', '.join(dataset.skipped[:10])}",

@@ -21,6 +21,7 @@ class ObjectRecord:
     view_mask: np.ndarray  # (V, G) bool
     mass: float
     friction: float
+    camera_poses: np.ndarray | None = None  # (V, 4, 4) T_obj_cam of the partial views
 
     def cloud(self, num_points: int | None = None, view: int | None = None) -> np.ndarray:
         """The full cloud, its fixed sparse subset of ``num_points``, or partial view ``view``."""
@@ -52,4 +53,5 @@ def read_object(group, object_id: str) -> ObjectRecord:
         view_mask=group["grasps/view_mask"][()].astype(bool),
         mass=float(group["physics/mass"][()]),
         friction=float(group["physics/friction"][()]),
+        camera_poses=pc["partial/camera_poses"][()].astype(np.float64),
     )

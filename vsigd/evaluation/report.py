@@ -2,11 +2,14 @@
 
     REPORT/
       per_object.csv     one row per object x method x cloud setting
-      summary.json       means per method and setting, missing methods and why, the run's config
+      summary.json       means per method and setting (and per object category), missing
+                         methods and why, the run's config
       sr_emd_boxplot.png SR and EMD per method over objects (the paper's main figure)
       sparsity.png       SR and EMD against point-cloud size
       partial.png        full against single-view partial clouds
       grasps_<method>.png  grasps on objects, green held, red lost
+      index.html         all of the above on one page, opened from disk
+      objects/<object>_<method>_<setting>.html  a 3D page of each drawn object's grasps
 """
 
 from __future__ import annotations
@@ -46,7 +49,9 @@ def summarize(rows: list[dict]) -> list[dict]:
     for row in rows:
         groups[(row["method"], row["setting"], row["setting_value"], row["label"])].append(row)
         if row["setting"] == "partial":
-            groups[(row["method"], "partial", -1, "partial (all views)")].append(row)
+            noise = row["label"].partition(",")[2]  # e.g. " noise 1" on noisy views
+            label = "partial (all views)" + (f",{noise}" if noise else "")
+            groups[(row["method"], "partial", -1, label)].append(row)
     out = []
     for (method, setting, value, label), members in sorted(groups.items(), key=lambda kv: (
             kv[0][0], kv[0][1], kv[0][2])):
@@ -69,6 +74,15 @@ def summarize(rows: list[dict]) -> list[dict]:
     return out
 
 
+def summarize_categories(rows: list[dict]) -> list[dict]:
+    """SR per (method, cloud setting, object category): mean and count over objects."""
+    groups = defaultdict(list)
+    for row in rows:
+        groups[(row["method"], row["label"], row.get("category") or "unknown")].append(row["sr"])
+    return [{"method": m, "label": label, "category": c, "objects": len(v), "sr_mean": _mean(v)}
+            for (m, label, c), v in sorted(groups.items())]
+
+
 def rows_to_csv(rows: list[dict], columns: list[str] | None = None) -> str:
     """CSV text of ``rows``: ``columns`` (default: the grasp report's) first, then any others."""
     columns = BASE_COLUMNS if columns is None else columns
@@ -82,6 +96,7 @@ def rows_to_csv(rows: list[dict], columns: list[str] | None = None) -> str:
 
 def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=None) -> dict:
     """Write the report folder; returns the summary. ``panels``: {method: [grasp panels]}."""
+    from vsigd.evaluation.index_page import write_index
     from vsigd.plots.grasps import plot_grasp_panels
     from vsigd.plots.report import plot_boxplots, plot_partial, plot_sparsity
 
@@ -90,7 +105,7 @@ def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=
     groups = summarize(rows)
     summary = {"groups": groups, "methods": sorted({r["method"] for r in rows}),
                "methods_missing": missing, "objects": len({r["object_id"] for r in rows}),
-               "config": config}
+               "per_category": summarize_categories(rows), "config": config}
     write_text_atomic(out / "per_object.csv", rows_to_csv(rows))
     write_json_atomic(out / "summary.json", summary)
     figures = {"boxplot": plot_boxplots(rows, missing, out / "sr_emd_boxplot.png"),
@@ -99,8 +114,21 @@ def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=
     for method, items in (panels or {}).items():
         figures[f"grasps_{method}"] = plot_grasp_panels(items, out / f"grasps_{method}.png")
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
+    summary["index"] = str(write_index(out, summary, panels))
     write_json_atomic(out / "summary.json", summary)
     return summary
+
+
+def format_category_table(per_category: list[dict]) -> str:
+    """SR per category: one line per (method, cloud), one column per category."""
+    categories = sorted({g["category"] for g in per_category})
+    cells = {(g["method"], g["label"], g["category"]): g for g in per_category}
+    lines = [f"{'method':<18} {'cloud':<22} " + " ".join(f"{c[:9]:>9}" for c in categories)]
+    for method, label in dict.fromkeys((g["method"], g["label"]) for g in per_category):
+        row = [cells.get((method, label, c)) for c in categories]
+        lines.append(f"{method:<18} {label:<22} " + " ".join(
+            f"{g['sr_mean']:9.3f}" if g else f"{'-':>9}" for g in row))
+    return "\n".join(lines)
 
 
 def format_table(groups: list[dict], missing: dict) -> str:

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
+from data_prep.seeding import rng_for
+from vsigd.data.depth_noise import DepthNoise, dataset_view_camera, noisy_view
 from vsigd.data.objects import read_object
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.metrics.emd import emd_episodes
@@ -23,52 +25,70 @@ from vsigd.metrics.grasp_distance import nearest_errors
 @dataclass(frozen=True)
 class CloudSetting:
     """What the generator sees: ``kind`` "points" (the stored fixed sparse subset of ``value``
-    points), "partial" (rendered single view number ``value``) or "reference" (nothing: the
-    object's own grasps are replayed)."""
+    points), "partial" (rendered single view number ``value``, as a depth sensor at level
+    ``noise`` sees it, vsigd.data.depth_noise) or "reference" (nothing: the object's own grasps
+    are replayed)."""
 
     kind: str
     value: int
+    noise: float = 0.0
 
     @property
     def label(self) -> str:
         if self.kind == "reference":
             return "labelled successes"
-        return f"{self.value} points" if self.kind == "points" else f"partial view {self.value}"
+        if self.kind == "points":
+            return f"{self.value} points"
+        return f"partial view {self.value}" + (f", noise {self.noise:g}" if self.noise else "")
 
-    def cloud(self, obj) -> np.ndarray:
+    def cloud(self, obj, camera=None, seed: int = 0) -> np.ndarray:
+        """The cloud of ``obj``; a noisy view needs ``camera``, (K, (H, W)) of the dataset's
+        views, and draws its noise from (seed, object, view): reruns see the same clouds."""
         if self.kind == "points":
             return obj.cloud(num_points=self.value)
-        return obj.cloud(view=self.value)
+        if not self.noise:
+            return obj.cloud(view=self.value)
+        if camera is None:
+            raise ValueError(f"{self.label}: a noisy view needs the camera of the views")
+        K, shape = camera
+        rng = rng_for(seed, obj.object_id, "view_noise", self.value)
+        return noisy_view(obj.cloud(view=self.value), obj.camera_poses[self.value], K, shape,
+                          DepthNoise(), rng, self.noise)
 
 
 REFERENCE_SETTING = CloudSetting("reference", 0)
 
 
-def plan_settings(num_points: list[int], partial_views: int) -> list[CloudSetting]:
+def plan_settings(num_points: list[int], partial_views: int,
+                  noise: float = 0.0) -> list[CloudSetting]:
     return ([CloudSetting("points", n) for n in num_points]
-            + [CloudSetting("partial", v) for v in range(partial_views)])
+            + [CloudSetting("partial", v, noise) for v in range(partial_views)])
 
 
 def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], num_grasps: int,
                      simulator, workers: int = 1, limit: int | None = None,
                      emd_episodes_count: int = 10, progress: bool = True,
-                     render_objects: int = 0) -> tuple[list[dict], dict]:
+                     render_objects: int = 0, seed: int = 0) -> tuple[list[dict], dict]:
     """Rows, one per (object, method, setting): SR, EMD, EMD self, seconds, failure reasons;
     and, for the first ``render_objects`` objects, {method: [grasp panels]} at the first
-    setting (for vsigd.plots.grasps)."""
+    setting (for vsigd.plots.grasps; each also holds the cloud the method saw, None for the
+    label replay, and the simulator's reasons)."""
     manifest = load_manifest(root)
     objects = split_objects(manifest, split)[:limit]
     if not objects:
         raise ValueError(f"{root}: split {split!r} has no usable objects to evaluate")
+    # the views' cameras, for noisy views (their noise drawn from ``seed``, object and view)
+    camera = dataset_view_camera(root, manifest) if any(s.noise for s in settings) else None
     reader = ShardReader(root)
     rows, panels = [], {}
     bar = tqdm(objects, desc=f"evaluate {split}", unit="object", disable=not progress)
     for object_id, shard in bar:
         obj = read_object(reader.group(shard, object_id), object_id)
-        jobs = []
+        jobs, clouds = [], []
         for method in methods:
             for setting in (settings if method.uses_cloud else [REFERENCE_SETTING]):
-                cloud = setting.cloud(obj) if method.uses_cloud else None
+                cloud = setting.cloud(obj, camera, seed) if method.uses_cloud else None
+                clouds.append(cloud)
                 jobs.append((method, setting, method.generate(obj, cloud, num_grasps)))
         counts = [len(gen.grasps) for _, _, gen in jobs]
         if sum(counts):
@@ -79,14 +99,15 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
         else:
             success, reason = np.zeros(0, bool), np.zeros(0, str)
         start = 0
-        for (method, setting, gen), n in zip(jobs, counts, strict=True):
+        for (method, setting, gen), cloud, n in zip(jobs, clouds, counts, strict=True):
             s, r = success[start:start + n], reason[start:start + n]
             start += n
             shown = panels.setdefault(method.name, [])
             if len(shown) < render_objects and setting in (settings[0], REFERENCE_SETTING):
                 shown.append({"title": f"{object_id} ({setting.label})\nSR {s.mean():.2f}"
                               if n else object_id, "mesh": obj.mesh, "grasps": gen.grasps,
-                              "success": s})
+                              "success": s, "reason": r, "cloud": cloud,
+                              "object_id": object_id, "setting": setting.label})
             scores = emd_episodes(gen.grasps, obj.successful_grasps,
                                   episodes=emd_episodes_count)
             sym = emd_episodes(gen.grasps, obj.successful_grasps, episodes=emd_episodes_count,

@@ -163,3 +163,21 @@ def surface_points(n: int, seed: int = 0, opening: float = MAX_OPENING) -> np.nd
     u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
     tri = mesh.triangles[faces]
     return tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+
+
+def lowest_heights(T_frame_grasp: np.ndarray, normal, offset: float,
+                   opening: float = MAX_OPENING) -> np.ndarray:
+    """(N,) signed height above the plane ``x @ normal + offset = 0`` (unit normal, frame
+    coordinates) of the lowest point of the hand at each pose (N, 4, 4): palm, fingers and the
+    closing region between them.
+
+    The minimum of a height over a mesh is reached at one of its vertices, so the vertices (and
+    the closing box's corners) give it exactly, where sampled surface points would miss edges.
+    """
+    corners = np.array(np.meshgrid(*closing_region_bounds(opening).T)).reshape(3, -1).T
+    hand = np.concatenate([_gripper_mesh_cached(float(opening)).vertices, corners])
+    T = np.asarray(T_frame_grasp, dtype=np.float64).reshape(-1, 4, 4)
+    normal = np.asarray(normal, dtype=np.float64)
+    # height of R p + t: p . (R^T n) + t . n + offset
+    heights = hand @ (normal @ T[:, :3, :3]).T + T[:, :3, 3] @ normal + offset  # (V, N)
+    return heights.min(axis=0)

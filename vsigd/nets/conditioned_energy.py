@@ -31,25 +31,31 @@ from vsigd.geometry import se3
 MAX_ENCODER_POINTS = 2048
 
 
-def input_width(shape_net, positions: bool) -> int:
-    """Per-point width of what hand_features returns: shape features (+ 3 coordinates)."""
-    return shape_net.feature_dim + (3 if positions else 0)
+def input_width(shape_net, positions: bool, sdf_values: bool = False) -> int:
+    """Per-point width of what hand_features returns: shape features (+ 3 coordinates)
+    (+ the decoded SDF value)."""
+    return shape_net.feature_dim + (3 if positions else 0) + (1 if sdf_values else 0)
 
 
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
-                  points_gripper: torch.Tensor, positions: bool) -> torch.Tensor:
+                  points_gripper: torch.Tensor, positions: bool,
+                  sdf_values: bool = False) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
     T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
-    with the queries' normalised coordinates first when ``positions``."""
+    with the queries' normalised coordinates first when ``positions``, then the shape model's
+    decoded signed distance at each query (normalised units) when ``sdf_values``."""
     B, N = T_ctr_grasp.shape[:2]
     # the queries' positions in float32 even under mixed precision: bf16 would round them to
     # ~1 mm at the noise levels the sampler ends on
     with torch.autocast(T_ctr_grasp.device.type, enabled=False):
         queries = se3.transform_points(T_ctr_grasp.float(), points_gripper.float())  # (B,N,P,3) m
         queries = queries / scale.float().view(B, 1, 1, 1)
-    features = shape_net.features(code, queries.reshape(B, -1, 3))
-    features = features.view(B, N, len(points_gripper), -1)
-    return torch.cat([queries, features], dim=-1) if positions else features
+    flat = queries.reshape(B, -1, 3)
+    parts = [queries] if positions else []
+    if sdf_values:
+        parts.append(shape_net.sdf(code, flat).view(B, N, len(points_gripper), 1))
+    parts.append(shape_net.features(code, flat).view(B, N, len(points_gripper), -1))
+    return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
 
 def encode_clouds(encode, clouds, norms, rng, device) -> tuple[torch.Tensor, torch.Tensor]:
@@ -72,8 +78,8 @@ class ConditionedEnergy:
 
     @property
     def input_width(self) -> int:
-        """Per-point input width of the network: shape features (+ 3 coordinates)."""
-        return input_width(self.shape_net, self.net.positions)
+        """Per-point input width of the network: shape features (+ 3 coordinates) (+ SDF)."""
+        return input_width(self.shape_net, self.net.positions, self.net.sdf_values)
 
     def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
         """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
@@ -85,7 +91,8 @@ class ConditionedEnergy:
         """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N)."""
         B, N = T_ctr_grasp.shape[:2]
         features = hand_features(self.shape_net, code, T_ctr_grasp, scale,
-                                 self.net.points_gripper, self.net.positions)
+                                 self.net.points_gripper, self.net.positions,
+                                 self.net.sdf_values)
         sigma = torch.as_tensor(sigma, dtype=features.dtype, device=features.device)
         energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
         return energy / sigma

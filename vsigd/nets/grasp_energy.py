@@ -92,6 +92,9 @@ class GraspEnergyNet(nn.Module):
         positions: the caller appends each query point's normalised coordinates to its shape
             features (vsigd.tasks.grasp_ebm): the plane features are bilinear on a ~5 mm grid,
             the coordinates locate the hand exactly.
+        sdf_values: the caller also appends the shape model's decoded signed distance at each
+            query point: the one feature that says directly whether a pad touches, clears or
+            enters the surface, which the energy otherwise has to learn from the raw planes.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden: width of the feature extractor; 256 keeps one sampler step for 100 grasps at
             ~10 ms on 2 CPU cores (SE(3)-DiF uses 512 on a GPU).
@@ -105,8 +108,8 @@ class GraspEnergyNet(nn.Module):
     """
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
-                 positions: bool = True, point_dim: int = 16, hidden: int = 256,
-                 layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
+                 positions: bool = True, sdf_values: bool = False, point_dim: int = 16,
+                 hidden: int = 256, layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
                  fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu"):
         super().__init__()
         if activation not in ACTIVATIONS:
@@ -117,6 +120,7 @@ class GraspEnergyNet(nn.Module):
         points = gripper_query_points(query_points, num_points, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions
+        self.sdf_values = sdf_values
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         self.noise_features = GaussianFourierFeatures(noise_dim, fourier_scale)
         cond_dim = len(points) * point_dim + noise_dim

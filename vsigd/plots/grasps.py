@@ -30,22 +30,37 @@ def gripper_segments(grasps: np.ndarray) -> np.ndarray:
     return seg.reshape(-1, 2, 3)
 
 
-def draw_grasps(ax, mesh, grasps, success=None, max_grasps: int = 30, max_faces: int = 3000):
-    """Draw ``mesh`` and up to ``max_grasps`` grasps (green held, red lost) on a 3D axis."""
-    faces = mesh.faces[:: max(1, len(mesh.faces) // max_faces)]
-    ax.plot_trisurf(*mesh.vertices.T, triangles=faces, color="0.75", alpha=0.5, linewidth=0)
+def draw_grasps(ax, mesh, grasps, success=None, max_grasps: int = 30, max_faces: int = 3000,
+                points=None, colours=None):
+    """Draw ``mesh`` (or None), the cloud ``points`` (or None) and up to ``max_grasps`` grasps on
+    a 3D axis, each grasp in its colour of ``colours`` or else by outcome (green held, red lost).
+    """
+    extent = [np.zeros((0, 3))]
+    if mesh is not None:
+        faces = mesh.faces[:: max(1, len(mesh.faces) // max_faces)]
+        ax.plot_trisurf(*mesh.vertices.T, triangles=faces, color="0.75", alpha=0.5, linewidth=0)
+        extent.append(mesh.vertices)
+    if points is not None and len(points):
+        ax.scatter(*np.asarray(points).T, s=1.5, c="0.4", linewidths=0, depthshade=False)
+        extent.append(points)
     grasps = np.asarray(grasps)[:max_grasps]
-    outcome = [None] * len(grasps) if success is None else [bool(s) for s in success[:max_grasps]]
+    if colours is None:
+        outcome = ([None] * len(grasps) if success is None
+                   else [bool(s) for s in success[:max_grasps]])
+        colours = [OUTCOME_COLOURS[o] for o in outcome]
     if len(grasps):
-        colours = np.repeat([OUTCOME_COLOURS[o] for o in outcome], len(MARKER_SEGMENTS))
-        ax.add_collection3d(Line3DCollection(gripper_segments(grasps), colors=colours,
-                                             linewidths=0.8))
-    pts = np.concatenate([mesh.vertices, grasps[:, :3, 3]]) if len(grasps) else mesh.vertices
-    centre = (pts.max(0) + pts.min(0)) / 2
-    half = (pts.max(0) - pts.min(0)).max() / 2 + 0.02
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
+        segments = gripper_segments(grasps)
+        ax.add_collection3d(Line3DCollection(
+            segments, colors=[c for c in colours[:len(grasps)] for _ in MARKER_SEGMENTS],
+            linewidths=0.8))
+        extent.append(segments.reshape(-1, 3))
+    pts = np.concatenate(extent)
+    if len(pts):
+        centre = (pts.max(0) + pts.min(0)) / 2
+        half = (pts.max(0) - pts.min(0)).max() / 2 + 0.02
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_axis_off()
 
 

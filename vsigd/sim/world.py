@@ -102,13 +102,19 @@ def _rotation_angle(T_a: np.ndarray, T_b: np.ndarray) -> float:
     return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))
 
 
+def finger_force(config: SimConfig, mass: float) -> float:
+    """N per finger while closing, for an object of ``mass`` kg (SimConfig's force rule)."""
+    relative = (mass / config.force_reference_mass) ** (config.finger_force_exponent - 1.0)
+    return min(config.finger_force_per_kg * mass * relative, config.finger_force_max)
+
+
 class GraspWorld:
     """One pybullet client holding the hand and one object; ``run`` tests one grasp."""
 
     def __init__(self, model: ObjectModel, pieces: list[np.ndarray], config: SimConfig):
         self.config = config
         self.model = model
-        self.finger_force = config.finger_force_per_kg * model.mass
+        self.finger_force = finger_force(config, model.mass)
         with _quiet(1):
             self.bullet = BulletClient(connection_mode=pybullet.DIRECT)
         b = self.bullet

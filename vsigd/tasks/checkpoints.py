@@ -17,8 +17,7 @@ STAGE_TASKS = {
 }
 
 
-def read_checkpoint_stage(path) -> dict:
-    """The ``vsigd`` metadata of a checkpoint file, or a ValueError naming the file."""
+def _read(path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
@@ -27,10 +26,29 @@ def read_checkpoint_stage(path) -> dict:
     except Exception as e:  # any unpickling failure means the same to the user
         raise ValueError(f"checkpoint {path} could not be read ({e}); "
                          "is it a torch checkpoint?") from e
-    meta = ckpt.get("vsigd") if isinstance(ckpt, dict) else None
+    return ckpt if isinstance(ckpt, dict) else {}
+
+
+def read_checkpoint_stage(path) -> dict:
+    """The ``vsigd`` metadata of a checkpoint file, or a ValueError naming the file."""
+    path = Path(path)
+    ckpt = _read(path)
+    meta = ckpt.get("vsigd")
     if not meta:
         raise ValueError(f"checkpoint {path} was not written by vsigd (no 'vsigd' metadata)")
     return meta
+
+
+def training_rotation(path) -> str | None:
+    """The ``rotate`` of the data a checkpoint was trained on, as one of
+    vsigd.data.items.ROTATIONS ("z": clouds must come in a z-up frame), or None when the
+    checkpoint does not record its datamodule's settings."""
+    from vsigd.data.items import rotation_kind
+
+    data = _read(path).get("datamodule_hyper_parameters") or {}
+    if "rotate" not in data:
+        return None
+    return rotation_kind(data["rotate"])
 
 
 def load_task(path, stage: str, map_location="cpu"):

@@ -1,0 +1,185 @@
+"""Seeing grasps: the self-contained 3D page, the PNG render, ``python -m vsigd view`` and the
+wandb 3D payload, on small synthetic scenes (no model needed)."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from vsigd.callbacks.common import SEGMENT_SAMPLES, object3d_payload
+from vsigd.cli import main
+from vsigd.plots.figures import DPI
+from vsigd.plots.grasp_page import write_grasp_page
+from vsigd.plots.grasp_scene import RENDER_VIEWS, VIEW_SIZE, GraspScene, render_scene
+
+SCENE_JSON = re.compile(r'<script id="scene" type="application/json">(.*?)</script>', re.S)
+
+
+def page_scene(path) -> tuple[str, dict]:
+    text = path.read_text(encoding="utf-8")
+    return text, json.loads(SCENE_JSON.search(text).group(1))
+
+
+def random_grasps(n, seed=0):
+    rng = np.random.default_rng(seed)
+    grasps = np.stack([trimesh.transformations.random_rotation_matrix(rng.random(3))
+                       for _ in range(n)])
+    grasps[:, :3, 3] = rng.normal(0, 0.05, (n, 3))
+    return grasps
+
+
+@pytest.fixture(scope="module")
+def box():
+    mesh = trimesh.creation.box((0.06, 0.04, 0.1))
+    points, _ = trimesh.sample.sample_surface(mesh, 5000, seed=0)
+    return mesh, np.asarray(points)
+
+
+def test_page_holds_the_grasps_asked_for_without_any_network(box, tmp_path):
+    mesh, points = box
+    scene = GraspScene(points, random_grasps(9), scores=np.linspace(-2, 3, 9), mesh=mesh,
+                       title="box")
+    for k in (9, 4):
+        path = write_grasp_page(tmp_path / f"top{k}.html", scene.top(k))
+        text, data = page_scene(path)
+        assert "http" not in text
+        assert data["grasps"] == k and len(data["hands"]) == k
+        assert f'data-grasps="{k}"' in text
+        assert [h["index"] for h in data["hands"]] == list(range(k))
+    assert not list(tmp_path.glob(".*"))  # written atomically: no temporary left
+    # coloured by energy, the best (first) hand the scale's best end; clouds subsampled
+    assert data["colour_by"] == "score" and data["legend"]["kind"] == "scale"
+    assert data["hands"][0]["colour"] == data["legend"]["stops"][0]
+    assert len({h["colour"] for h in data["hands"]}) == 4
+    assert 0 < len(data["points"]) <= 3000 and data["mesh"]["faces"]
+    assert len(text) < 400_000
+
+
+def test_page_colours_by_outcome_and_names_the_failure(box, tmp_path):
+    mesh, points = box
+    success = np.array([True, False, True, False, False])
+    reason = np.array(["success", "slipped", "success", "empty", "lost_shaking"])
+    scene = GraspScene(points, random_grasps(5), scores=np.arange(5.0), success=success,
+                       reason=reason)
+    _, data = page_scene(write_grasp_page(tmp_path / "outcome.html", scene))
+    assert data["colour_by"] == "outcome"
+    colours = [h["colour"] for h in data["hands"]]
+    assert colours[0] == colours[2] != colours[1] == colours[3]
+    green, red = (e["colour"] for e in data["legend"]["entries"])
+    assert colours[0] == green and colours[1] == red
+    assert [h["success"] for h in data["hands"]] == success.tolist()
+    assert data["hands"][1]["reason"] == "slipped"
+    assert [e["label"] for e in data["legend"]["entries"]] == ["held (2)", "lost (3)"]
+
+
+def test_mismatched_arrays_are_named():
+    with pytest.raises(ValueError, match="success has 2 entries for 3 grasps"):
+        GraspScene(np.zeros((10, 3)), random_grasps(3), success=[True, False])
+    with pytest.raises(ValueError, match=r"grasps must be \(N, 4, 4\)"):
+        GraspScene(np.zeros((10, 3)), np.zeros((3, 3, 3)))
+    with pytest.raises(ValueError, match="positive number"):
+        GraspScene(np.zeros((10, 3)), random_grasps(3)).top(0)
+
+
+def test_png_render_is_readable_sized_and_not_blank(box, tmp_path):
+    mesh, points = box
+    scene = GraspScene(points, random_grasps(6), success=np.arange(6) % 2 == 0, mesh=mesh)
+    path = render_scene(scene, tmp_path / "grasps.png")
+    with Image.open(path) as image:
+        assert image.size == (round(VIEW_SIZE[0] * len(RENDER_VIEWS) * DPI),
+                              round(VIEW_SIZE[1] * DPI))
+        pixels = np.asarray(image.convert("RGB"), dtype=np.float64)
+    assert pixels.std() > 5  # not a blank canvas
+    # green and red hands both drawn: pixels far more green than red, and the reverse
+    r, g = pixels[..., 0], pixels[..., 1]
+    assert ((g - r) > 60).sum() > 20 and ((r - g) > 60).sum() > 20
+
+
+def test_view_command_writes_page_and_render(box, tmp_path, capsys):
+    _, points = box
+    npz = tmp_path / "grasps.npz"
+    np.savez(npz, grasps=random_grasps(8), energies=np.linspace(0, 1, 8),
+             success=np.arange(8) < 3, reason=np.array(["success"] * 3 + ["slipped"] * 5),
+             points=points, config=np.array("{}"))
+    assert main(["view", str(npz)]) == 0
+    page = tmp_path / "grasps.html"
+    assert capsys.readouterr().out.strip() == str(page)
+    _, data = page_scene(page)
+    assert data["grasps"] == 8 and data["colour_by"] == "outcome"
+
+    cloud = tmp_path / "scan.npy"
+    np.save(cloud, points[:500])
+    mesh_file = tmp_path / "box.obj"
+    box[0].export(mesh_file)
+    out, png = tmp_path / "top.html", tmp_path / "top.png"
+    assert main(["view", str(npz), "--pointcloud", str(cloud), "--mesh", str(mesh_file),
+                 "--top", "3", "--out", str(out), "--render", str(png)]) == 0
+    _, data = page_scene(out)
+    assert data["grasps"] == 3 and len(data["points"]) == 500 and data["mesh"] is not None
+    with Image.open(png) as image:
+        assert image.size[0] > image.size[1] > 100
+
+
+def test_view_command_errors_name_the_problem(tmp_path, capsys):
+    foreign = tmp_path / "foreign.npz"
+    np.savez(foreign, points=np.zeros((10, 3)))
+    assert main(["view", str(foreign)]) == 1
+    err = capsys.readouterr().err
+    assert "holds no 'grasps'" in err and "python -m vsigd grasp" in err
+
+    short = tmp_path / "short.npz"
+    np.savez(short, grasps=random_grasps(4), energies=np.zeros(3))
+    assert main(["view", str(short)]) == 1
+    assert "'energies' has shape (3,) for 4 grasps" in capsys.readouterr().err
+
+    no_points = tmp_path / "no_points.npz"
+    np.savez(no_points, grasps=random_grasps(2))
+    assert main(["view", str(no_points)]) == 1
+    assert "--pointcloud" in capsys.readouterr().err
+    assert main(["view", str(no_points), "--pointcloud", str(tmp_path / "none.npy")]) == 1
+    assert "none.npy does not exist" in capsys.readouterr().err
+    assert main(["view", str(tmp_path / "missing.npz")]) == 1
+    assert "missing.npz does not exist" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.html"))
+
+
+def test_wandb_object3d_payload_has_the_cloud_hands_and_boxes():
+    cloud = np.random.default_rng(0).normal(0, 0.05, (3000, 3))
+    grasps = random_grasps(5)
+    success = np.array([True, False, True, True, False])
+    payload = object3d_payload(cloud, grasps, success, max_points=1000)
+    assert payload["type"] == "lidar/beta"
+    points = payload["points"]
+    assert points.shape == (1000 + 5 * 4 * SEGMENT_SAMPLES, 6)
+    assert (points[:, 3:] >= 0).all() and (points[:, 3:] <= 255).all()
+    hands = points[1000:, 3:].reshape(5, -1, 3)
+    assert (hands[0] == hands[2]).all() and not (hands[0] == hands[1]).all()
+    boxes = payload["boxes"]
+    assert boxes.shape == (5,)
+    assert [b["label"] for b in boxes] == ["held", "lost", "held", "held", "lost"]
+    for box, T in zip(boxes, grasps, strict=True):
+        corners = np.asarray(box["corners"])
+        assert corners.shape == (8, 3) and len(box["color"]) == 3
+        # the closing region sits between the fingers, about 0.1 m along the approach axis
+        centre_in_gripper = T[:3, :3].T @ (corners.mean(0) - T[:3, 3])
+        np.testing.assert_allclose(centre_in_gripper[:2], 0, atol=1e-9)
+        assert 0.06 < centre_in_gripper[2] < 0.12
+    json.dumps({"points": points.tolist(), "boxes": boxes.tolist()})  # what wandb writes
+    assert object3d_payload(cloud[:10], grasps[:0])["points"].shape == (10, 6)
+
+
+def test_loggers_that_are_not_wandb_get_no_3d_scenes(tmp_path):
+    from types import SimpleNamespace
+
+    from lightning.pytorch.loggers import CSVLogger
+
+    from vsigd.callbacks.common import log_objects3d
+
+    logger = CSVLogger(tmp_path)
+    trainer = SimpleNamespace(loggers=[logger], global_step=0)
+    # nothing is built for a CSV logger: a scene that could not be built raises nothing
+    log_objects3d(trainer, "val/grasps_3d", [("not a cloud", None, None)])
+    assert not (tmp_path / "lightning_logs").exists()

@@ -1,0 +1,158 @@
+"""A point cloud with grasps on it, coloured for display: by simulated outcome when known
+(green held, red lost), else by score (lower is better, the generator's energy). The 3D page
+(vsigd.plots.grasp_page), the PNG render below and the evaluation report all draw one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import colors as mcolors  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+
+from vsigd.plots.figures import save_figure  # noqa: E402
+from vsigd.plots.grasps import OUTCOME_COLOURS, draw_grasps  # noqa: E402
+
+SCORE_COLORMAP = "plasma"  # perceptually even, and readable for red-green colour blindness
+SCORE_SPAN = 0.85  # the part of the colormap used: its last stretch is pale yellow, faint on white
+RENDER_VIEWS = ((25, -60), (25, 30), (80, -90))  # (elevation, azimuth) deg: two sides and above
+VIEW_SIZE = (3.6, 3.8)  # inches per view (width, height); 0.4 in below for the legend
+RENDER_ZOOM = 1.6  # mplot3d leaves a wide margin round a cube of axes; no axes are drawn here
+RENDER_POINTS = 3000  # cloud points in the PNG: a shape reads fine, the file stays small
+
+
+@dataclass
+class GraspScene:
+    """``points`` (P, 3) the cloud (P may be 0), ``grasps`` (N, 4, 4) T_obj_grasp best first;
+    optional per-grasp ``scores`` (lower is better), ``success`` (bool) and ``reason`` (the
+    simulator's verdict); ``mesh`` a trimesh.Trimesh or None; ``indices`` each grasp's number
+    in its source (kept by ``top``)."""
+
+    points: np.ndarray
+    grasps: np.ndarray
+    scores: np.ndarray | None = None
+    success: np.ndarray | None = None
+    reason: np.ndarray | None = None
+    mesh: object = None
+    title: str = "grasps"
+    score_name: str = "energy"
+    indices: np.ndarray | None = None
+
+    def __post_init__(self):
+        points = np.asarray(self.points, dtype=np.float64)
+        self.points = points.reshape(0, 3) if points.size == 0 else points
+        if self.points.ndim != 2 or self.points.shape[1] != 3:
+            raise ValueError(f"{self.title}: points must be (P, 3), got {self.points.shape}")
+        self.grasps = np.asarray(self.grasps, dtype=np.float64)
+        if self.grasps.size == 0:
+            self.grasps = self.grasps.reshape(0, 4, 4)
+        if self.grasps.ndim != 3 or self.grasps.shape[1:] != (4, 4):
+            raise ValueError(f"{self.title}: grasps must be (N, 4, 4) poses, got "
+                             f"{self.grasps.shape}")
+        n = len(self.grasps)
+        if self.indices is None:
+            self.indices = np.arange(n)
+        for name in ("scores", "success", "reason", "indices"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            value = np.asarray(value).reshape(-1)
+            if len(value) != n:
+                raise ValueError(f"{self.title}: {name} has {len(value)} entries for {n} grasps; "
+                                 "pass one per grasp, in the grasps' order")
+            setattr(self, name, value)
+        if self.success is not None:
+            self.success = self.success.astype(bool)
+
+    def top(self, k: int | None) -> GraspScene:
+        """The first ``k`` grasps (the best, in the source's ranking); all for None."""
+        if k is None:
+            return self
+        if k < 1:
+            raise ValueError(f"top: expected a positive number of grasps, got {k}")
+        cut = {n: None if v is None else v[:k] for n, v in (
+            ("grasps", self.grasps), ("scores", self.scores), ("success", self.success),
+            ("reason", self.reason), ("indices", self.indices))}
+        return replace(self, **cut)
+
+    @property
+    def colour_by(self) -> str:
+        if self.success is not None:
+            return "outcome"
+        return "score" if self.scores is not None else "none"
+
+    def _score_fraction(self) -> np.ndarray:
+        """Each grasp's place between the best (0) and worst (1) score; NaN scores at 1."""
+        s = np.asarray(self.scores, dtype=np.float64)
+        finite = np.isfinite(s)
+        if not finite.any():
+            return np.ones(len(s))
+        lo, hi = s[finite].min(), s[finite].max()
+        t = (s - lo) / (hi - lo) if hi > lo else np.full(len(s), 0.5)
+        return np.where(finite, t, 1.0)
+
+    def colours(self) -> np.ndarray:
+        """(N, 3) RGB in [0, 1], one per grasp."""
+        if self.colour_by == "outcome":
+            return np.array([mcolors.to_rgb(OUTCOME_COLOURS[bool(s)]) for s in self.success]
+                            ).reshape(-1, 3)
+        if self.colour_by == "score":
+            cmap = plt.get_cmap(SCORE_COLORMAP)
+            return np.asarray(cmap(SCORE_SPAN * self._score_fraction()))[:, :3].reshape(-1, 3)
+        return np.tile(mcolors.to_rgb(OUTCOME_COLOURS[None]), (len(self.grasps), 1))
+
+    def legend(self) -> dict:
+        """What the colours mean: ``{"kind": "outcome", "entries": [{"label", "colour"}]}`` or
+        ``{"kind": "scale", "stops": [hex], "low": label, "high": label}``."""
+        if self.colour_by == "outcome":
+            held = int(self.success.sum())
+            return {"kind": "outcome", "entries": [
+                {"label": f"held ({held})", "colour": mcolors.to_hex(OUTCOME_COLOURS[True])},
+                {"label": f"lost ({len(self.success) - held})",
+                 "colour": mcolors.to_hex(OUTCOME_COLOURS[False])}]}
+        if self.colour_by == "score":
+            s = np.asarray(self.scores, dtype=np.float64)
+            s = s[np.isfinite(s)]
+            cmap = plt.get_cmap(SCORE_COLORMAP)
+            stops = [mcolors.to_hex(cmap(SCORE_SPAN * t)) for t in np.linspace(0, 1, 6)]
+            low, high = (f"{s.min():.3g}", f"{s.max():.3g}") if len(s) else ("-", "-")
+            return {"kind": "scale", "stops": stops, "low": f"best: {self.score_name} {low}",
+                    "high": f"worst: {self.score_name} {high}"}
+        return {"kind": "outcome", "entries": [
+            {"label": f"grasp ({len(self.grasps)})",
+             "colour": mcolors.to_hex(OUTCOME_COLOURS[None])}]}
+
+    def sample_points(self, max_points: int, seed: int = 0) -> np.ndarray:
+        """At most ``max_points`` of the cloud, drawn without replacement (seeded)."""
+        if len(self.points) <= max_points:
+            return self.points
+        keep = np.random.default_rng(seed).choice(len(self.points), max_points, replace=False)
+        return self.points[np.sort(keep)]
+
+
+def render_scene(scene: GraspScene, path, views=RENDER_VIEWS, max_points: int = RENDER_POINTS):
+    """A PNG of ``scene`` from each (elevation, azimuth) of ``views``, side by side, with a
+    legend; returns the path."""
+    fig = plt.figure(figsize=(VIEW_SIZE[0] * len(views), VIEW_SIZE[1]))
+    points, colours = scene.sample_points(max_points), scene.colours()
+    for i, (elev, azim) in enumerate(views):
+        ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
+        draw_grasps(ax, scene.mesh, scene.grasps, max_grasps=len(scene.grasps), points=points,
+                    colours=colours)
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_box_aspect(None, zoom=RENDER_ZOOM)
+    legend = scene.legend()
+    if legend["kind"] == "scale":
+        handles = [Line2D([], [], color=legend["stops"][0], label=legend["low"]),
+                   Line2D([], [], color=legend["stops"][-1], label=legend["high"])]
+    else:
+        handles = [Line2D([], [], color=e["colour"], label=e["label"])
+                   for e in legend["entries"]]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{scene.title}: {len(scene.grasps)} grasps", fontsize=9)
+    return save_figure(fig, path, rect=(0, 0.06, 1, 1))
