@@ -45,6 +45,7 @@ def test_summary_names_the_missing_baseline_instead_of_failing(report):
     means = {(g["method"], g["label"]): g["sr_mean"] for g in summary["groups"]}
     assert ("ours", "partial (all views)") in means
     assert summary["config"]["num_grasps"] == 6
+    assert summary["config"]["simulator"]["protocol"] == "shake"  # the settings it ran with
     # per category: the mean over that category's objects of the same rows
     with open(report / "per_object.csv") as f:
         rows = list(csv.DictReader(f))
@@ -115,6 +116,8 @@ def test_bad_arguments_are_named(tiny_grasp_ebm_ckpt, tiny_dataset, tmp_path, ca
     assert "nowhere" in capsys.readouterr().err
     assert cli.main(base + ["--sampler", "sigma_mim=0.01"]) == 1  # a typo is named
     assert "sigma_mim" in capsys.readouterr().err
+    assert cli.main(base + ["--sim-set", "time_stp=0.004"]) == 1  # so is a simulator typo
+    assert "time_step" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
 
 

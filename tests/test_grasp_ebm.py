@@ -237,3 +237,29 @@ def test_sdf_values_join_the_inputs_as_the_shape_models_own_sdf(tiny_shape_vae_c
     torch.testing.assert_close(with_sdf[..., 4:], plain[..., 3:])
     net = GraspEnergyNet("pads", 4, sdf_values=True, hidden=32, layers=2)
     assert net(with_sdf, torch.zeros(1, 3)).shape == (1, 3)
+
+
+def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny_shape_vae_ckpt,
+                                                              tmp_path):
+    from vsigd.nets.conditioned_energy import distance_to_cloud, padded
+
+    cloud = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]])
+    queries = torch.tensor([[[0.2, 0.0, 0.0], [1.0, 0.3, 0.4], [0.5, 0.0, 0.0]]])
+    torch.testing.assert_close(distance_to_cloud(queries, cloud), torch.tensor([[0.2, 0.5, 0.5]]))
+    short, long = torch.rand(1, 3, 3), torch.rand(1, 5, 3)
+    both = padded([short, long])
+    assert both.shape == (2, 5, 3)
+    torch.testing.assert_close(distance_to_cloud(queries, both[:1]),
+                               distance_to_cloud(queries, short))  # padding moves nothing
+
+    run = tmp_path / "run"
+    assert main(["fit", "--config", TINY, f"--data.init_args.root={tiny_dataset}",
+                 f"--model.init_args.shape_ckpt={tiny_shape_vae_ckpt}", f"--run_dir={run}",
+                 "--model.init_args.net.init_args.cloud_distance=true", "--trainer.max_epochs=1",
+                 "--trainer.enable_progress_bar=false", "--wandb=false"]) == 0
+    task = load_task(run / "checkpoints" / "last.ckpt", "grasp_ebm")
+    assert task.net.cloud_distance
+    rng = np.random.default_rng(0)
+    clouds = [rng.uniform(-0.04, 0.04, (n, 3)) for n in (200, 500)]  # two sizes in one batch
+    grasps, energies = task.sample_grasps(clouds, 4, seed=0)
+    assert grasps.shape == (2, 4, 4, 4) and np.isfinite(energies).all()

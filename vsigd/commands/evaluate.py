@@ -81,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol", choices=("shake", "lift"), default="shake",
                    help="simulated test after closing: shake (ACRONYM's FleX test) or lift "
                    "(SE(3)-DiF's Isaac Gym test); see docs/simulator.md")
+    p.add_argument("--sim-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a simulator setting over the defaults (repeatable), e.g. "
+                        "--sim-set time_step=0.0041666667 (vsigd.sim.config.SimConfig)")
     p.add_argument("--render-objects", type=int, default=8,
                    help="objects drawn with their grasps per method (default 8)")
     p.add_argument("--sampler", type=_settings, default=None, metavar="KEY=VALUE,...",
@@ -167,12 +170,14 @@ def check_args(args):
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    from vsigd.commands.simulate import sim_config
     from vsigd.data.shards import load_manifest, split_objects
     from vsigd.evaluation.report import format_category_table, format_table, write_report
     from vsigd.evaluation.runner import evaluate_objects, plan_settings
 
     try:
         check_args(args)
+        simulator_config = sim_config(args.sim_set, args.protocol)
         objects = split_objects(load_manifest(args.data), args.split)[: args.limit]
         if not objects:
             raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
@@ -195,11 +200,12 @@ def main(argv=None) -> int:
 
     start = time.perf_counter()
     rows, panels = evaluate_objects(args.data, args.split, methods.methods, settings,
-                                    args.num_grasps, GraspSimulator({"protocol": args.protocol}),
+                                    args.num_grasps, GraspSimulator(simulator_config),
                                     args.workers, args.limit,
                                     render_objects=args.render_objects, seed=args.seed)
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start
+    config["simulator"] = simulator_config.to_dict()
     summary = write_report(args.out, rows, methods.missing, config, panels)
     print(format_table(summary["groups"], methods.missing))
     if len({g["category"] for g in summary["per_category"]}) > 1:

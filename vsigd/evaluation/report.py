@@ -123,20 +123,22 @@ def format_category_table(per_category: list[dict]) -> str:
     """SR per category: one line per (method, cloud), one column per category."""
     categories = sorted({g["category"] for g in per_category})
     cells = {(g["method"], g["label"], g["category"]): g for g in per_category}
-    lines = [f"{'method':<18} {'cloud':<22} " + " ".join(f"{c[:9]:>9}" for c in categories)]
+    w = max([22] + [len(g["label"]) for g in per_category])
+    lines = [f"{'method':<18} {'cloud':<{w}} " + " ".join(f"{c[:9]:>9}" for c in categories)]
     for method, label in dict.fromkeys((g["method"], g["label"]) for g in per_category):
         row = [cells.get((method, label, c)) for c in categories]
-        lines.append(f"{method:<18} {label:<22} " + " ".join(
+        lines.append(f"{method:<18} {label:<{w}} " + " ".join(
             f"{g['sr_mean']:9.3f}" if g else f"{'-':>9}" for g in row))
     return "\n".join(lines)
 
 
 def format_table(groups: list[dict], missing: dict) -> str:
     """A plain-text table of the summary for the terminal and the docs."""
-    lines = [f"{'method':<18} {'cloud':<22} {'objects':>7} {'SR':>6} {'EMD':>6} "
+    w = max([22] + [len(g["label"]) for g in groups])  # noisy views have long labels
+    lines = [f"{'method':<18} {'cloud':<{w}} {'objects':>7} {'SR':>6} {'EMD':>6} "
              f"{'EMD self':>8} {'EMD sym':>7} {'fail mm':>7} {'fail deg':>8} {'s/set':>6}"]
     for g in groups:
-        lines.append(f"{g['method']:<18} {g['label']:<22} {g['objects']:>7} {g['sr_mean']:6.3f} "
+        lines.append(f"{g['method']:<18} {g['label']:<{w}} {g['objects']:>7} {g['sr_mean']:6.3f} "
                      f"{g['emd_mean']:6.3f} {g['emd_self_mean']:8.3f} "
                      f"{g.get('emd_sym_mean', float('nan')):7.3f} "
                      f"{g.get('fail_mm_median', float('nan')):7.1f} "

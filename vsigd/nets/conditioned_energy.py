@@ -31,19 +31,29 @@ from vsigd.geometry import se3
 MAX_ENCODER_POINTS = 2048
 
 
-def input_width(shape_net, positions: bool, sdf_values: bool = False) -> int:
+def input_width(shape_net, positions: bool, sdf_values: bool = False,
+                cloud_distance: bool = False) -> int:
     """Per-point width of what hand_features returns: shape features (+ 3 coordinates)
-    (+ the decoded SDF value)."""
-    return shape_net.feature_dim + (3 if positions else 0) + (1 if sdf_values else 0)
+    (+ the decoded SDF value) (+ the distance to the cloud)."""
+    return (shape_net.feature_dim + (3 if positions else 0) + (1 if sdf_values else 0)
+            + (1 if cloud_distance else 0))
+
+
+def distance_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
+    """(B, Q, 3) queries, (B, M, 3) points -> (B, Q) distance from each query to its nearest
+    point (differentiable in the queries almost everywhere)."""
+    return torch.cdist(queries, cloud).amin(dim=-1)
 
 
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
                   points_gripper: torch.Tensor, positions: bool,
-                  sdf_values: bool = False) -> torch.Tensor:
+                  sdf_values: bool = False, cloud: torch.Tensor | None = None) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
     T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
     with the queries' normalised coordinates first when ``positions``, then the shape model's
-    decoded signed distance at each query (normalised units) when ``sdf_values``."""
+    decoded signed distance at each query (normalised units) when ``sdf_values``, then, given
+    the objects' normalised clouds ``cloud`` (B, M, 3), each query's distance to the nearest
+    cloud point (normalised units)."""
     B, N = T_ctr_grasp.shape[:2]
     # the queries' positions in float32 even under mixed precision: bf16 would round them to
     # ~1 mm at the noise levels the sampler ends on
@@ -54,19 +64,37 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
     parts = [queries] if positions else []
     if sdf_values:
         parts.append(shape_net.sdf(code, flat).view(B, N, len(points_gripper), 1))
+    if cloud is not None:
+        with torch.autocast(T_ctr_grasp.device.type, enabled=False):
+            distance = distance_to_cloud(flat, cloud.float())
+        parts.append(distance.view(B, N, len(points_gripper), 1))
     parts.append(shape_net.features(code, flat).view(B, N, len(points_gripper), -1))
     return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
+
+
+def normalized_clouds(clouds, norms, rng, device) -> list[torch.Tensor]:
+    """Each cloud (P_b, 3 metres) in its normalised frame, subsampled to MAX_ENCODER_POINTS:
+    a list of (1, P_b, 3) tensors."""
+    out = []
+    for cloud, norm in zip(clouds, norms, strict=True):
+        if len(cloud) > MAX_ENCODER_POINTS:
+            cloud = cloud[rng.choice(len(cloud), MAX_ENCODER_POINTS, replace=False)]
+        out.append(torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32,
+                                   device=device)[None])
+    return out
+
+
+def padded(clouds: list[torch.Tensor]) -> torch.Tensor:
+    """(1, P_b, 3) clouds -> one (B, max P_b, 3) batch, the shorter ones padded with their own
+    first points (repeats change no nearest-point distance)."""
+    size = max(c.shape[1] for c in clouds)
+    return torch.cat([c[:, torch.arange(size, device=c.device) % c.shape[1]] for c in clouds])
 
 
 def encode_clouds(encode, clouds, norms, rng, device) -> tuple[torch.Tensor, torch.Tensor]:
     """Each cloud (P_b, 3 metres) in its normalised frame, subsampled to MAX_ENCODER_POINTS,
     through ``encode`` -> (the B objects' codes, their scales (B,))."""
-    codes = []
-    for cloud, norm in zip(clouds, norms, strict=True):
-        if len(cloud) > MAX_ENCODER_POINTS:
-            cloud = cloud[rng.choice(len(cloud), MAX_ENCODER_POINTS, replace=False)]
-        codes.append(encode(torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32,
-                                            device=device)[None]))
+    codes = [encode(c) for c in normalized_clouds(clouds, norms, rng, device)]
     scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
     return torch.cat(codes), scale
 
@@ -78,8 +106,10 @@ class ConditionedEnergy:
 
     @property
     def input_width(self) -> int:
-        """Per-point input width of the network: shape features (+ 3 coordinates) (+ SDF)."""
-        return input_width(self.shape_net, self.net.positions, self.net.sdf_values)
+        """Per-point input width of the network: shape features (+ 3 coordinates) (+ SDF)
+        (+ distance to the cloud)."""
+        return input_width(self.shape_net, self.net.positions, self.net.sdf_values,
+                           self.net.cloud_distance)
 
     def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
         """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
@@ -87,12 +117,17 @@ class ConditionedEnergy:
             return self.shape_net.decode(self.shape_net.encode(points_norm).mu)
 
     def __call__(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
-                 sigma) -> torch.Tensor:
-        """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N)."""
+                 sigma, cloud: torch.Tensor | None = None) -> torch.Tensor:
+        """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N);
+        ``cloud``: the objects' normalised clouds (B, M, 3), needed by a network that reads
+        the distance to them."""
         B, N = T_ctr_grasp.shape[:2]
+        if self.net.cloud_distance and cloud is None:
+            raise ValueError("this energy network reads distances to the cloud: pass cloud=")
         features = hand_features(self.shape_net, code, T_ctr_grasp, scale,
                                  self.net.points_gripper, self.net.positions,
-                                 self.net.sdf_values)
+                                 self.net.sdf_values,
+                                 cloud if self.net.cloud_distance else None)
         sigma = torch.as_tensor(sigma, dtype=features.dtype, device=features.device)
         energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
         return energy / sigma
@@ -103,5 +138,8 @@ class ConditionedEnergy:
         ``clouds``: each object's cloud (P_b, 3) in metres; ``norms``: their normalisations
         (vsigd.geometry.normalization), which define each object's centred frame.
         """
-        code, scale = encode_clouds(self.encode, clouds, norms, rng, device)
-        return lambda T, sigma: self(code, T, scale, sigma)
+        normalized = normalized_clouds(clouds, norms, rng, device)
+        code = torch.cat([self.encode(c) for c in normalized])
+        scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
+        cloud = padded(normalized) if self.net.cloud_distance else None
+        return lambda T, sigma: self(code, T, scale, sigma, cloud)

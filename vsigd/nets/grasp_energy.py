@@ -95,6 +95,9 @@ class GraspEnergyNet(nn.Module):
         sdf_values: the caller also appends the shape model's decoded signed distance at each
             query point: the one feature that says directly whether a pad touches, clears or
             enters the surface, which the energy otherwise has to learn from the raw planes.
+        cloud_distance: the caller also appends each query point's distance to the nearest
+            point of the object's cloud: where the observed surface is, exact to the cloud's
+            spacing, however well or badly the shape model decodes it.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden: width of the feature extractor; 256 keeps one sampler step for 100 grasps at
             ~10 ms on 2 CPU cores (SE(3)-DiF uses 512 on a GPU).
@@ -108,7 +111,8 @@ class GraspEnergyNet(nn.Module):
     """
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
-                 positions: bool = True, sdf_values: bool = False, point_dim: int = 16,
+                 positions: bool = True, sdf_values: bool = False,
+                 cloud_distance: bool = False, point_dim: int = 16,
                  hidden: int = 256, layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
                  fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu"):
         super().__init__()
@@ -121,6 +125,7 @@ class GraspEnergyNet(nn.Module):
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions
         self.sdf_values = sdf_values
+        self.cloud_distance = cloud_distance
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         self.noise_features = GaussianFourierFeatures(noise_dim, fourier_scale)
         cond_dim = len(points) * point_dim + noise_dim

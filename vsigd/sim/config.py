@@ -59,8 +59,6 @@ class SimConfig:
     # decade most ACRONYM objects fall in
     finger_force_exponent: float = 1.0
     force_reference_mass: float = 0.03  # kg
-    finger_force_max: float = 1000.0  # N per finger, a cap on the rule; the default caps
-    # nothing here (the heaviest ACRONYM subset object, 0.5 kg, gets 150 N)
     finger_friction: float = 0.25  # the pads' friction; Bullet multiplies it with the object's.
     # measured: at 1.0 wide grasps of the mug hold that FleX drops (balanced accuracy 0.57)
     torsional_friction: float = 0.002  # m, torque per newton about each contact normal
@@ -135,8 +133,8 @@ class SimConfig:
             if not value >= 0:  # also rejects NaN
                 raise ValueError(f"SimConfig.{f.name}: must be a non-negative number, got {value}")
         for name in ("density", "time_step", "solver_iterations", "finger_speed",
-                     "finger_force_per_kg", "force_reference_mass", "finger_force_max",
-                     "finger_mass", "close_time", "shake_frequency", "rotation_time",
+                     "finger_force_per_kg", "force_reference_mass", "finger_mass",
+                     "close_time", "shake_frequency", "rotation_time",
                      "surface_sample_spacing", "blow_up_speed", "shell_depth", "shell_max_faces",
                      "lift_speed", "lift_drop_distance"):
             if getattr(self, name) <= 0:

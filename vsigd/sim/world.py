@@ -105,7 +105,7 @@ def _rotation_angle(T_a: np.ndarray, T_b: np.ndarray) -> float:
 def finger_force(config: SimConfig, mass: float) -> float:
     """N per finger while closing, for an object of ``mass`` kg (SimConfig's force rule)."""
     relative = (mass / config.force_reference_mass) ** (config.finger_force_exponent - 1.0)
-    return min(config.finger_force_per_kg * mass * relative, config.finger_force_max)
+    return config.finger_force_per_kg * mass * relative
 
 
 class GraspWorld:

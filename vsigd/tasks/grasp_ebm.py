@@ -116,7 +116,7 @@ class GraspEBMTask(BaseTask):
     def _loss(self, batch, generator=None, averaged: bool = False, sigma=None):
         energy = self.conditioned_energy(averaged)
         code = energy.encode(batch["points"])
-        return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s),
+        return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"]),
                         batch["T_ctr_grasp"], self.schedule, self.translation_scale,
                         self.weighting, generator=generator, sigma=sigma)
 
