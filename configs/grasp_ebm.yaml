@@ -46,6 +46,11 @@ model:
         query_points: pads  # hand surface + a fixed grid on the pads; "gripper": random ones
         num_points: 16  # on the hand's surface, besides the 30 grid points
         positions: true  # the queries' coordinates beside their features (plane features alone are bilinear on a ~5 mm grid)
+        # each query's distance to the nearest cloud point: measured on the ACRONYM test split at
+        # the same 40-epoch budget, SR 0.560 against 0.225 without (0.590 against 0.338 with
+        # GrOpt; docs/results.md, "Geometry at the pads")
+        cloud_distance: true
+        sdf_values: false  # the decoded SDF instead: +2-3 points there, not measured with the above
         point_dim: 16
         hidden: 256
         layers: 10  # the paper's

@@ -2,7 +2,7 @@
 # configs/grasp_ebm.yaml departs from it where a change measured better (docs/results.md,
 # "ACRONYM subset");
 # this config keeps the paper's method reproducible beside it.
-#   python -m vsigd fit --config configs/grasp_ebm.yaml \
+#   python -m vsigd fit --config configs/grasp_ebm_paper.yaml \
 #       [data.init_args.root=data/demo] [model.init_args.shape_ckpt=...]
 # Needs a trained ShapeVAE (configs/shape_vae.yaml). Sized for ~18 CPU minutes on a few dozen
 # objects; see docs/grasp_model.md for every choice and docs/benchmarks.md for the timings.

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 from vsigd.diffusion.schedule import NoiseSchedule
 from vsigd.geometry import se3
@@ -41,8 +42,25 @@ def input_width(shape_net, positions: bool, sdf_values: bool = False,
 
 def distance_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
     """(B, Q, 3) queries, (B, M, 3) points -> (B, Q) distance from each query to its nearest
-    point (differentiable in the queries almost everywhere)."""
-    return torch.cdist(queries, cloud).amin(dim=-1)
+    point, differentiable in the queries almost everywhere.
+
+    The nearest point is found without autograd and the distance to it alone is differentiated:
+    the same values and gradients as a min over all distances, without a (B, Q, M) backward
+    (the sampler's 200 candidates x 46 queries x 1024 points would be 9.4 M per step)."""
+    nearest = nearest_indices(queries.detach(), cloud.detach())  # (B, Q)
+    points = torch.gather(cloud, 1, nearest[..., None].expand(-1, -1, 3))
+    return (queries - points).norm(dim=-1)
+
+
+def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
+    """(B, Q) index of each query's nearest cloud point: a k-d tree on the CPU (a few ms for
+    the sampler's 9200 queries, where the full distance matrix takes ~40 ms), the distance
+    matrix on a GPU."""
+    if queries.device.type != "cpu":
+        return torch.cdist(queries, cloud).argmin(dim=-1)
+    found = [cKDTree(c).query(q)[1] for q, c in zip(queries.float().numpy(),
+                                                    cloud.float().numpy(), strict=True)]
+    return torch.as_tensor(np.stack(found), dtype=torch.long)
 
 
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
