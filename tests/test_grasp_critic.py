@@ -73,11 +73,13 @@ def _top_grasps(rng, n, offset=0.0):
     return T
 
 
-def test_a_briefly_fitted_critic_tells_centred_grasps_from_ones_2cm_off():
+@pytest.mark.parametrize("cloud_features", [False, True], ids=["planes", "cloud-offsets"])
+def test_a_briefly_fitted_critic_tells_centred_grasps_from_ones_2cm_off(cloud_features):
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    task = GraspCriticTask(GraspCriticNet(num_points=32, hidden=64, layers=2, dropout=0.0),
-                           shape_config={"class_path": f"{__name__}.BoxFeatures"})
+    net = GraspCriticNet(num_points=32, hidden=64, layers=2, dropout=0.0,
+                         cloud_distance=cloud_features, cloud_offset=cloud_features)
+    task = GraspCriticTask(net, shape_config={"class_path": f"{__name__}.BoxFeatures"})
     optimizer = torch.optim.Adam(task.net.parameters(), lr=3e-3)
     cloud = _box_cloud(rng)
     norm = Normalization.fit(cloud)

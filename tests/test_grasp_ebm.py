@@ -239,6 +239,29 @@ def test_sdf_values_join_the_inputs_as_the_shape_models_own_sdf(tiny_shape_vae_c
     assert net(with_sdf, torch.zeros(1, 3)).shape == (1, 3)
 
 
+def test_cloud_offsets_say_which_side_of_the_hand_the_surface_is(tiny_shape_vae_ckpt):
+    from vsigd.nets.conditioned_energy import hand_features, input_width
+
+    shape = load_task(tiny_shape_vae_ckpt, "shape_vae").net.eval()
+    code = shape.decode(shape.encode(torch.rand(1, 256, 3) - 0.5).mu)
+    points = torch.tensor([[0.0, 0.0, 0.0]])  # one query at the gripper frame's origin
+    turn = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    T = torch.eye(4).repeat(1, 2, 1, 1)
+    T[0, 1, :3, :3] = turn
+    cloud = torch.tensor([[[0.0, 0.1, 0.0]]])  # normalised units; scale 1 keeps metres = units
+    with torch.no_grad():
+        features = hand_features(shape, code, T, torch.ones(1), points, positions=False,
+                                 cloud=cloud, cloud_offset=True)
+    assert features.shape[-1] == input_width(shape, False, cloud_distance=True,
+                                             cloud_offset=True)
+    torch.testing.assert_close(features[0, :, 0, 0], torch.tensor([0.1, 0.1]))  # the distance
+    # the same point seen from the two hands: +y of the first, -x of the turned one (R^T v)
+    torch.testing.assert_close(features[0, 0, 0, 1:4], torch.tensor([0.0, 0.1, 0.0]))
+    torch.testing.assert_close(features[0, 1, 0, 1:4], torch.tensor([0.1, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="cloud_offset extends cloud_distance"):
+        GraspEnergyNet("pads", 4, cloud_offset=True)
+
+
 def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny_shape_vae_ckpt,
                                                               tmp_path):
     from vsigd.nets.conditioned_energy import distance_to_cloud, padded
@@ -255,10 +278,11 @@ def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny
     run = tmp_path / "run"
     assert main(["fit", "--config", TINY, f"--data.init_args.root={tiny_dataset}",
                  f"--model.init_args.shape_ckpt={tiny_shape_vae_ckpt}", f"--run_dir={run}",
-                 "--model.init_args.net.init_args.cloud_distance=true", "--trainer.max_epochs=1",
+                 "--model.init_args.net.init_args.cloud_distance=true",
+                 "--model.init_args.net.init_args.cloud_offset=true", "--trainer.max_epochs=1",
                  "--trainer.enable_progress_bar=false", "--wandb=false"]) == 0
     task = load_task(run / "checkpoints" / "last.ckpt", "grasp_ebm")
-    assert task.net.cloud_distance
+    assert task.net.cloud_distance and task.net.cloud_offset
     rng = np.random.default_rng(0)
     clouds = [rng.uniform(-0.04, 0.04, (n, 3)) for n in (200, 500)]  # two sizes in one batch
     grasps, energies = task.sample_grasps(clouds, 4, seed=0)

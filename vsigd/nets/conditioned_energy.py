@@ -33,23 +33,28 @@ MAX_ENCODER_POINTS = 2048
 
 
 def input_width(shape_net, positions: bool, sdf_values: bool = False,
-                cloud_distance: bool = False) -> int:
+                cloud_distance: bool = False, cloud_offset: bool = False) -> int:
     """Per-point width of what hand_features returns: shape features (+ 3 coordinates)
-    (+ the decoded SDF value) (+ the distance to the cloud)."""
+    (+ the decoded SDF value) (+ the distance to the cloud) (+ the offset to it, 3)."""
     return (shape_net.feature_dim + (3 if positions else 0) + (1 if sdf_values else 0)
-            + (1 if cloud_distance else 0))
+            + (1 if cloud_distance else 0) + (3 if cloud_offset else 0))
+
+
+def offset_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
+    """(B, Q, 3) queries, (B, M, 3) points -> (B, Q, 3) vector from each query to its nearest
+    point, differentiable in the queries almost everywhere.
+
+    The nearest point is found without autograd and the offset to it alone is differentiated:
+    the same values and gradients as through a min over all distances, without a (B, Q, M)
+    backward (the sampler's 200 candidates x 46 queries x 1024 points would be 9.4 M per step)."""
+    nearest = nearest_indices(queries.detach(), cloud.detach())  # (B, Q)
+    return torch.gather(cloud, 1, nearest[..., None].expand(-1, -1, 3)) - queries
 
 
 def distance_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
     """(B, Q, 3) queries, (B, M, 3) points -> (B, Q) distance from each query to its nearest
-    point, differentiable in the queries almost everywhere.
-
-    The nearest point is found without autograd and the distance to it alone is differentiated:
-    the same values and gradients as a min over all distances, without a (B, Q, M) backward
-    (the sampler's 200 candidates x 46 queries x 1024 points would be 9.4 M per step)."""
-    nearest = nearest_indices(queries.detach(), cloud.detach())  # (B, Q)
-    points = torch.gather(cloud, 1, nearest[..., None].expand(-1, -1, 3))
-    return (queries - points).norm(dim=-1)
+    point (``offset_to_cloud``'s length)."""
+    return offset_to_cloud(queries, cloud).norm(dim=-1)
 
 
 def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
@@ -65,13 +70,16 @@ def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
                   points_gripper: torch.Tensor, positions: bool,
-                  sdf_values: bool = False, cloud: torch.Tensor | None = None) -> torch.Tensor:
+                  sdf_values: bool = False, cloud: torch.Tensor | None = None,
+                  cloud_offset: bool = False) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
     T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
     with the queries' normalised coordinates first when ``positions``, then the shape model's
     decoded signed distance at each query (normalised units) when ``sdf_values``, then, given
     the objects' normalised clouds ``cloud`` (B, M, 3), each query's distance to the nearest
-    cloud point (normalised units)."""
+    cloud point (normalised units), and with ``cloud_offset`` the vector to that point in the
+    gripper's frame (which side of a pad the surface lies on: an unsigned distance reads the
+    same for a pad just outside a wall and one just inside it)."""
     B, N = T_ctr_grasp.shape[:2]
     # the queries' positions in float32 even under mixed precision: bf16 would round them to
     # ~1 mm at the noise levels the sampler ends on
@@ -84,8 +92,10 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
         parts.append(shape_net.sdf(code, flat).view(B, N, len(points_gripper), 1))
     if cloud is not None:
         with torch.autocast(T_ctr_grasp.device.type, enabled=False):
-            distance = distance_to_cloud(flat, cloud.float())
-        parts.append(distance.view(B, N, len(points_gripper), 1))
+            offset = offset_to_cloud(flat, cloud.float()).view(B, N, len(points_gripper), 3)
+            parts.append(offset.norm(dim=-1, keepdim=True))
+            if cloud_offset:  # R^T v: the offsets in the gripper's frame
+                parts.append(offset @ T_ctr_grasp[..., :3, :3].float())
     parts.append(shape_net.features(code, flat).view(B, N, len(points_gripper), -1))
     return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
@@ -109,14 +119,6 @@ def padded(clouds: list[torch.Tensor]) -> torch.Tensor:
     return torch.cat([c[:, torch.arange(size, device=c.device) % c.shape[1]] for c in clouds])
 
 
-def encode_clouds(encode, clouds, norms, rng, device) -> tuple[torch.Tensor, torch.Tensor]:
-    """Each cloud (P_b, 3 metres) in its normalised frame, subsampled to MAX_ENCODER_POINTS,
-    through ``encode`` -> (the B objects' codes, their scales (B,))."""
-    codes = [encode(c) for c in normalized_clouds(clouds, norms, rng, device)]
-    scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
-    return torch.cat(codes), scale
-
-
 class ConditionedEnergy:
     def __init__(self, shape_net, net, schedule: NoiseSchedule, finetune_shape: bool = False):
         self.shape_net, self.net, self.schedule = shape_net, net, schedule
@@ -125,9 +127,9 @@ class ConditionedEnergy:
     @property
     def input_width(self) -> int:
         """Per-point input width of the network: shape features (+ 3 coordinates) (+ SDF)
-        (+ distance to the cloud)."""
+        (+ distance to the cloud) (+ offset to it)."""
         return input_width(self.shape_net, self.net.positions, self.net.sdf_values,
-                           self.net.cloud_distance)
+                           self.net.cloud_distance, self.net.cloud_offset)
 
     def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
         """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
@@ -145,7 +147,8 @@ class ConditionedEnergy:
         features = hand_features(self.shape_net, code, T_ctr_grasp, scale,
                                  self.net.points_gripper, self.net.positions,
                                  self.net.sdf_values,
-                                 cloud if self.net.cloud_distance else None)
+                                 cloud if self.net.cloud_distance else None,
+                                 self.net.cloud_offset)
         sigma = torch.as_tensor(sigma, dtype=features.dtype, device=features.device)
         energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
         return energy / sigma

@@ -52,6 +52,10 @@ class GraspCriticNet(nn.Module):
         positions: the task appends each query point's normalised coordinates to its shape
             features (the plane features are bilinear on a ~5 mm grid; the coordinates locate
             the hand exactly, as for the energy).
+        cloud_distance, cloud_offset: the task also appends each query's distance to the
+            nearest cloud point and the vector to it in the gripper's frame, as the grasp energy
+            can (vsigd.nets.grasp_energy): where the observed surface is between and around the
+            pads, exact to the cloud's spacing.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden, layers: the MLP after the flattened points; 3 layers of 256 keep scoring 200
             candidates at a few ms on 2 CPU cores.
@@ -60,14 +64,18 @@ class GraspCriticNet(nn.Module):
     """
 
     def __init__(self, num_points: int = 64, closing_fraction: float = 0.75,
-                 points_seed: int = 0, positions: bool = True, point_dim: int = 16,
+                 points_seed: int = 0, positions: bool = True, cloud_distance: bool = False,
+                 cloud_offset: bool = False, point_dim: int = 16,
                  hidden: int = 256, layers: int = 3, dropout: float = 0.1):
         super().__init__()
         if layers < 1:
             raise ValueError(f"the critic's MLP needs at least 1 hidden layer, got {layers}")
+        if cloud_offset and not cloud_distance:
+            raise ValueError("cloud_offset extends cloud_distance: set cloud_distance: true too")
         points = critic_query_points(num_points, closing_fraction, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions
+        self.cloud_distance, self.cloud_offset = cloud_distance, cloud_offset
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         widths = [num_points * point_dim] + [hidden] * layers
         blocks = []

@@ -98,6 +98,9 @@ class GraspEnergyNet(nn.Module):
         cloud_distance: the caller also appends each query point's distance to the nearest
             point of the object's cloud: where the observed surface is, exact to the cloud's
             spacing, however well or badly the shape model decodes it.
+        cloud_offset: with ``cloud_distance``, also the vector from each query to that nearest
+            point in the gripper's frame: on which side of a pad the surface lies (inside the
+            closing region or past the finger), which the unsigned distance cannot say.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden: width of the feature extractor; 256 keeps one sampler step for 100 grasps at
             ~10 ms on 2 CPU cores (SE(3)-DiF uses 512 on a GPU).
@@ -112,7 +115,8 @@ class GraspEnergyNet(nn.Module):
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
                  positions: bool = True, sdf_values: bool = False,
-                 cloud_distance: bool = False, point_dim: int = 16,
+                 cloud_distance: bool = False, cloud_offset: bool = False,
+                 point_dim: int = 16,
                  hidden: int = 256, layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
                  fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu"):
         super().__init__()
@@ -121,11 +125,14 @@ class GraspEnergyNet(nn.Module):
                              f"{activation!r}")
         if layers < 2:
             raise ValueError(f"the feature extractor needs at least 2 layers, got {layers}")
+        if cloud_offset and not cloud_distance:
+            raise ValueError("cloud_offset extends cloud_distance: set cloud_distance: true too")
         points = gripper_query_points(query_points, num_points, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions
         self.sdf_values = sdf_values
         self.cloud_distance = cloud_distance
+        self.cloud_offset = cloud_offset
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         self.noise_features = GaussianFourierFeatures(noise_dim, fourier_scale)
         cond_dim = len(points) * point_dim + noise_dim

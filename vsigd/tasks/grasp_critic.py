@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torchmetrics.classification import BinaryAccuracy, BinaryAUROC, MulticlassAccuracy
 
 from vsigd.geometry.normalization import Normalization
-from vsigd.nets.conditioned_energy import encode_clouds, hand_features, input_width
+from vsigd.nets.conditioned_energy import hand_features, input_width, normalized_clouds, padded
 from vsigd.nets.grasp_critic import GraspCriticNet
 from vsigd.tasks.base import BaseTask
 from vsigd.tasks.shape_conditioning import resolve_shape_model
@@ -57,7 +57,8 @@ class GraspCriticTask(BaseTask):
         self.net = net
         self.pos_weight = pos_weight
         with torch.no_grad():  # fixes the lazy per-point map's input width to the shape model's
-            width = input_width(shape_net, net.positions)
+            width = input_width(shape_net, net.positions, cloud_distance=net.cloud_distance,
+                                cloud_offset=net.cloud_offset)
             self.net(torch.zeros(1, net.num_points, width))
         for split in SPLITS:  # torchmetrics keeps each split's running state apart
             setattr(self, f"{split}_accuracy", BinaryAccuracy())
@@ -81,17 +82,35 @@ class GraspCriticTask(BaseTask):
         """(B, P, 3) normalised clouds -> the shape code (the decoded planes) the critic reads."""
         return self.shape_net.decode(self.shape_net.encode(points_norm).mu)
 
-    def logits(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    def logits(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
+               cloud: torch.Tensor | None = None) -> torch.Tensor:
         """Success logits (B, N) of (B, N, 4, 4) grasps ``T_ctr_grasp`` (metres, the object
-        frame moved to its normalisation centre) on B objects (code, scale (B,))."""
+        frame moved to its normalisation centre) on B objects (code, scale (B,)); ``cloud``:
+        their normalised clouds (B, M, 3), needed by a critic that reads distances to them."""
+        if self.net.cloud_distance and cloud is None:
+            raise ValueError("this critic reads distances to the cloud: pass cloud=")
         return self.net(hand_features(self.shape_net, code, T_ctr_grasp, scale,
-                                      self.net.points_gripper, self.net.positions))
+                                      self.net.points_gripper, self.net.positions,
+                                      cloud=cloud if self.net.cloud_distance else None,
+                                      cloud_offset=self.net.cloud_offset))
+
+    def condition(self, clouds: list[np.ndarray], norms, seed: int = 0):
+        """(codes, scales (B,), padded normalised clouds (B, M, 3)) of B clouds (P_b, 3 metres)
+        in their normalised frames ``norms``, subsampled as the sampler conditions the energy
+        (vsigd.nets.conditioned_energy)."""
+        with torch.no_grad():
+            normalized = normalized_clouds(clouds, norms, np.random.default_rng(seed),
+                                           self.device)
+            code = torch.cat([self.encode(c) for c in normalized])
+        scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=self.device)
+        return code, scale, padded(normalized)
 
     # --- training ---------------------------------------------------------------------------------
 
     def loss(self, batch) -> tuple[torch.Tensor, torch.Tensor]:
         """(mean BCE, logits (B, K)) of a batch of vsigd.data.critic_data items."""
-        logits = self.logits(self.encode(batch["points"]), batch["T_ctr_grasp"], batch["scale"])
+        logits = self.logits(self.encode(batch["points"]), batch["T_ctr_grasp"], batch["scale"],
+                             batch["points"])
         weight = torch.tensor(self.pos_weight, dtype=logits.dtype, device=logits.device)
         return F.binary_cross_entropy_with_logits(logits, batch["success"],
                                                   pos_weight=weight), logits
@@ -128,10 +147,8 @@ class GraspCriticTask(BaseTask):
         cloud's centred frame (``norms``, as the sampler fits them): the critic's guidance in
         the sampler's noise-free steps (vsigd.sampling.grasp_sampler)."""
         self.eval()
-        with torch.no_grad():
-            code, scale = encode_clouds(self.encode, clouds, norms, np.random.default_rng(seed),
-                                        self.device)
-        return lambda T: -F.logsigmoid(self.logits(code, T, scale))
+        code, scale, cloud = self.condition(clouds, norms, seed)
+        return lambda T: -F.logsigmoid(self.logits(code, T, scale, cloud))
 
     @torch.no_grad()
     def log_prob(self, clouds: list[np.ndarray], T_obj_grasp: np.ndarray,
@@ -153,12 +170,11 @@ class GraspCriticTask(BaseTask):
         try:
             clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
             norms = [Normalization.fit(c) for c in clouds]
-            code, scale = encode_clouds(self.encode, clouds, norms, np.random.default_rng(seed),
-                                        self.device)
+            code, scale, cloud = self.condition(clouds, norms, seed)
             T_ctr = T_obj_grasp.copy()
             T_ctr[..., :3, 3] -= np.stack([n.center for n in norms])[:, None]
             T_ctr = torch.as_tensor(T_ctr, dtype=torch.float32, device=self.device)
-            out = F.logsigmoid(self.logits(code, T_ctr, scale)).double().cpu().numpy()
+            out = F.logsigmoid(self.logits(code, T_ctr, scale, cloud)).double().cpu().numpy()
             return out
         finally:
             self.train(was_training)
