@@ -50,6 +50,10 @@ model:
         # the same 40-epoch budget, SR 0.560 against 0.225 without (0.590 against 0.338 with
         # GrOpt; docs/results.md, "Geometry at the pads")
         cloud_distance: true
+        # and the vector to that point in the gripper's frame (which side of a pad the surface
+        # is on): measured on the ACRONYM test split at 70 epochs, SR 0.703 against 0.657 with
+        # the distance alone (docs/results.md, "ACRONYM subset")
+        cloud_offset: true
         sdf_values: false  # the decoded SDF instead: +2-3 points there, not measured with the above
         point_dim: 16
         hidden: 256

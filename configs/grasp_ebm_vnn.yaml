@@ -12,3 +12,4 @@ model:
         query_points: box  # SE(3)-DiF's: uniform in a box around the hand
         num_points: 30  # SE(3)-DiF's
         cloud_distance: false  # SE(3)-DiF reads the shape model's features only
+        cloud_offset: false
