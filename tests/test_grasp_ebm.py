@@ -264,7 +264,10 @@ def test_cloud_offsets_say_which_side_of_the_hand_the_surface_is(tiny_shape_vae_
 
 def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny_shape_vae_ckpt,
                                                               tmp_path):
-    from vsigd.nets.conditioned_energy import distance_to_cloud, padded
+    from vsigd.nets.conditioned_energy import offset_to_cloud, padded
+
+    def distance_to_cloud(queries, cloud):
+        return offset_to_cloud(queries, cloud).norm(dim=-1)
 
     cloud = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]])
     queries = torch.tensor([[[0.2, 0.0, 0.0], [1.0, 0.3, 0.4], [0.5, 0.0, 0.0]]])

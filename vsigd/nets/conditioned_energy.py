@@ -51,12 +51,6 @@ def offset_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
     return torch.gather(cloud, 1, nearest[..., None].expand(-1, -1, 3)) - queries
 
 
-def distance_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
-    """(B, Q, 3) queries, (B, M, 3) points -> (B, Q) distance from each query to its nearest
-    point (``offset_to_cloud``'s length)."""
-    return offset_to_cloud(queries, cloud).norm(dim=-1)
-
-
 def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
     """(B, Q) index of each query's nearest cloud point: a k-d tree on the CPU (a few ms for
     the sampler's 9200 queries, where the full distance matrix takes ~40 ms), the distance
@@ -119,6 +113,16 @@ def padded(clouds: list[torch.Tensor]) -> torch.Tensor:
     return torch.cat([c[:, torch.arange(size, device=c.device) % c.shape[1]] for c in clouds])
 
 
+def conditioning_inputs(encode, clouds, norms, rng, device):
+    """What a network reading B objects needs, once per call: (their codes through ``encode``,
+    their scales (B,), their normalised clouds padded to one (B, M, 3) batch), each cloud
+    (P_b, 3 metres) in its normalised frame ``norms`` and subsampled to MAX_ENCODER_POINTS."""
+    normalized = normalized_clouds(clouds, norms, rng, device)
+    code = torch.cat([encode(c) for c in normalized])
+    scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
+    return code, scale, padded(normalized)
+
+
 class ConditionedEnergy:
     def __init__(self, shape_net, net, schedule: NoiseSchedule, finetune_shape: bool = False):
         self.shape_net, self.net, self.schedule = shape_net, net, schedule
@@ -159,8 +163,5 @@ class ConditionedEnergy:
         ``clouds``: each object's cloud (P_b, 3) in metres; ``norms``: their normalisations
         (vsigd.geometry.normalization), which define each object's centred frame.
         """
-        normalized = normalized_clouds(clouds, norms, rng, device)
-        code = torch.cat([self.encode(c) for c in normalized])
-        scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=device)
-        cloud = padded(normalized) if self.net.cloud_distance else None
+        code, scale, cloud = conditioning_inputs(self.encode, clouds, norms, rng, device)
         return lambda T, sigma: self(code, T, scale, sigma, cloud)

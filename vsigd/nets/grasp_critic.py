@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from vsigd.geometry import gripper
-from vsigd.nets.grasp_energy import gripper_query_points
+from vsigd.nets.grasp_energy import check_cloud_inputs, gripper_query_points
 
 
 def critic_query_points(num_points: int = 64, closing_fraction: float = 0.75,
@@ -70,8 +70,7 @@ class GraspCriticNet(nn.Module):
         super().__init__()
         if layers < 1:
             raise ValueError(f"the critic's MLP needs at least 1 hidden layer, got {layers}")
-        if cloud_offset and not cloud_distance:
-            raise ValueError("cloud_offset extends cloud_distance: set cloud_distance: true too")
+        check_cloud_inputs(cloud_distance, cloud_offset)
         points = critic_query_points(num_points, closing_fraction, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions

@@ -83,6 +83,13 @@ class GaussianFourierFeatures(nn.Module):
         return torch.cat([torch.sin(proj), torch.cos(proj)], dim=-1)
 
 
+def check_cloud_inputs(cloud_distance: bool, cloud_offset: bool) -> None:
+    """The offset to the nearest cloud point comes with its distance (vsigd.nets.conditioned_energy
+    appends both), so a network cannot ask for the offset alone."""
+    if cloud_offset and not cloud_distance:
+        raise ValueError("cloud_offset extends cloud_distance: set cloud_distance: true too")
+
+
 class GraspEnergyNet(nn.Module):
     """Point features (B, N, P, F) and noise levels (B, N) -> energies (B, N).
 
@@ -125,8 +132,7 @@ class GraspEnergyNet(nn.Module):
                              f"{activation!r}")
         if layers < 2:
             raise ValueError(f"the feature extractor needs at least 2 layers, got {layers}")
-        if cloud_offset and not cloud_distance:
-            raise ValueError("cloud_offset extends cloud_distance: set cloud_distance: true too")
+        check_cloud_inputs(cloud_distance, cloud_offset)
         points = gripper_query_points(query_points, num_points, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions

@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torchmetrics.classification import BinaryAccuracy, BinaryAUROC, MulticlassAccuracy
 
 from vsigd.geometry.normalization import Normalization
-from vsigd.nets.conditioned_energy import hand_features, input_width, normalized_clouds, padded
+from vsigd.nets.conditioned_energy import conditioning_inputs, hand_features, input_width
 from vsigd.nets.grasp_critic import GraspCriticNet
 from vsigd.tasks.base import BaseTask
 from vsigd.tasks.shape_conditioning import resolve_shape_model
@@ -94,17 +94,6 @@ class GraspCriticTask(BaseTask):
                                       cloud=cloud if self.net.cloud_distance else None,
                                       cloud_offset=self.net.cloud_offset))
 
-    def condition(self, clouds: list[np.ndarray], norms, seed: int = 0):
-        """(codes, scales (B,), padded normalised clouds (B, M, 3)) of B clouds (P_b, 3 metres)
-        in their normalised frames ``norms``, subsampled as the sampler conditions the energy
-        (vsigd.nets.conditioned_energy)."""
-        with torch.no_grad():
-            normalized = normalized_clouds(clouds, norms, np.random.default_rng(seed),
-                                           self.device)
-            code = torch.cat([self.encode(c) for c in normalized])
-        scale = torch.tensor([n.scale for n in norms], dtype=torch.float32, device=self.device)
-        return code, scale, padded(normalized)
-
     # --- training ---------------------------------------------------------------------------------
 
     def loss(self, batch) -> tuple[torch.Tensor, torch.Tensor]:
@@ -147,7 +136,8 @@ class GraspCriticTask(BaseTask):
         cloud's centred frame (``norms``, as the sampler fits them): the critic's guidance in
         the sampler's noise-free steps (vsigd.sampling.grasp_sampler)."""
         self.eval()
-        code, scale, cloud = self.condition(clouds, norms, seed)
+        code, scale, cloud = conditioning_inputs(
+            self.encode, clouds, norms, np.random.default_rng(seed), self.device)
         return lambda T: -F.logsigmoid(self.logits(code, T, scale, cloud))
 
     @torch.no_grad()
@@ -170,7 +160,8 @@ class GraspCriticTask(BaseTask):
         try:
             clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
             norms = [Normalization.fit(c) for c in clouds]
-            code, scale, cloud = self.condition(clouds, norms, seed)
+            code, scale, cloud = conditioning_inputs(
+                self.encode, clouds, norms, np.random.default_rng(seed), self.device)
             T_ctr = T_obj_grasp.copy()
             T_ctr[..., :3, 3] -= np.stack([n.center for n in norms])[:, None]
             T_ctr = torch.as_tensor(T_ctr, dtype=torch.float32, device=self.device)
