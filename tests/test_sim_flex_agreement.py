@@ -24,22 +24,24 @@ _spec = importlib.util.spec_from_file_location("flex_agreement",
 flex_agreement = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(flex_agreement)
 
-# Three grasp files of the subset, none used for tuning the simulator (tuned on the Mug and
-# Table of ../shared/data/acronym only): one of each of three categories, of three masses.
+# Three grasp files of the subset, none used for tuning the simulator (the Mug and Table of
+# ../shared/data/acronym and the subset's training files): one of each of three categories, of
+# three masses, from its validation and test splits.
 HELD_OUT = ["Bottle_10d3d5961e00b2133ff038bc77759685_0.015613054513295678",  # 43 g, val
             "Knife_ba31cc5e739da65b8295dee32711a98b_0.010294041870804847",  # 2.5 g, test
-            "Bowl_5e7af59f34f1295ddc73c1f4d7dbd533_0.008850409284434407"]  # 90 g, train
+            "Bowl_c7c85d488c446f4ef3e6849120d48a9a_0.00025445471089617666"]  # 77 g, test
 GRASPS = 40  # per file, 20 FleX successes and 20 failures: the benchmark's seeded draw
-# Measured by this test (Dec 15 2026, defaults, shake protocol, 5.5 s on 2 busy cores):
-# balanced accuracy Bottle 0.750, Knife 0.875, Bowl 0.725; pooled over the 120 grasps 0.783:
+# Measured by this test (Thu Dec 17 2026, defaults, shake protocol, 15 s on 2 busy cores):
+# balanced accuracy Bottle 0.775, Knife 0.875, Bowl 0.700; pooled over the 120 grasps 0.783:
 #   pytest -s tests/test_sim_flex_agreement.py -k held_out
 # The study script draws the same 40 grasps per file but reads the built shards (float32
-# meshes); it measured Bottle 0.750 (TPR 0.75, TNR 0.75), Knife 0.875 (1.00, 0.75), Bowl 0.750
-# (0.70, 0.80), pooled 0.792 (the Bowl differs by one grasp between the two meshes) with
+# meshes); it measured Bottle 0.800 (TPR 0.85, TNR 0.75), Knife 0.875 (1.00, 0.75), Bowl 0.700
+# (0.40, 1.00), pooled 0.792 (before the heavy hand and the pre-closed fingers of Dec 17:
+# 0.750, 0.875, 0.650, pooled 0.758) with
 #   python benchmarks/flex_agreement.py --data data/acronym_subset --objects-file ids.txt \
-#       --grasps-per-file 40 --workers 2 --out reports/flex_held_out
+#       --grasps-per-file 40 --workers 1 --out reports/flex_held_out
 # (ids.txt: the three ids above, one a line). One grasp is 0.025 of a file's balanced accuracy
-# here (a 40-grasp estimate has a standard error of about 0.07): the floors sit 4 grasps below
+# here (a 40-grasp estimate has a standard error of about 0.07): the floors sit 3 grasps below
 # the lowest file and 10 below the pooled value, so they catch a simulator change that breaks
 # these objects, not a shift of a grasp or two.
 OBJECT_FLOOR = 0.625

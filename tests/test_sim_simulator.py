@@ -65,11 +65,11 @@ def test_a_grasp_that_blows_up_is_recorded_not_raised(monkeypatch):
     real_run = GraspWorld.run
     calls = []
 
-    def flaky_run(self, T):
+    def flaky_run(self, T, *args):
         calls.append(1)
         if len(calls) == 2:
             raise pybullet.error("simulated engine failure")
-        return real_run(self, T)
+        return real_run(self, T, *args)
 
     monkeypatch.setattr(GraspWorld, "run", flaky_run)
     grasps = np.stack([grasp_at([0, 0, 0]), grasp_at([0, 0, 0.002]), grasp_at([0, 0, -0.002])])
@@ -106,3 +106,33 @@ def test_the_force_rule_is_linear_at_exponent_one_and_pivots_on_the_reference_ma
     light, heavy = 0.4 * ref, 4 * ref
     assert finger_force(steep, light) == pytest.approx(finger_force(linear, light) * 0.4**0.5)
     assert finger_force(steep, heavy) == pytest.approx(finger_force(linear, heavy) * 2.0)
+
+
+def test_a_heavy_bar_is_held_like_a_light_one():
+    # Without gravity and with a grip in proportion to the mass, rigid dynamics do not depend on
+    # the mass. A 16 cm bar across the hand, held at its middle and 3 and 5 cm off it, holds at
+    # 50 g and at 0.4 kg; a hand as light as the Panda's (0.81 kg), which the contacts push
+    # within each step, lets some of the heavier ones go (hence SimConfig.hand_mass)
+    bar = trimesh.creation.box(extents=[0.03, 0.16, 0.03])
+    grasps = np.stack([grasp_at([0, offset, 0]) for offset in (0.0, 0.03, 0.05)])
+    masses = (0.05, 0.2, 0.4)
+    held = [GraspSimulator().evaluate(bar, grasps, mass=m).reason.tolist() for m in masses]
+    assert held == [["success"] * 3] * 3
+    light_hand = GraspSimulator({"hand_mass": 0.81})
+    assert any(r != "success" for m in masses
+               for r in light_hand.evaluate(bar, grasps, mass=m).reason)
+
+
+def test_the_fingers_start_next_to_the_object():
+    # the exact-mesh precheck says how far the object reaches toward the pads: half the 4 cm
+    # cube's width when centred, 5 mm more when the cube sits 5 mm off the centre plane
+    from vsigd.sim.precheck import Precheck
+
+    grasps = np.stack([grasp_at([0, 0, 0]), grasp_at([0.005, 0, 0]), grasp_at([0.1, 0, 0])])
+    _, between, reach = Precheck(cube(), spacing=0.0015, tolerance=0.0005).run(grasps)
+    assert reach[:2] == pytest.approx([0.02, 0.025], abs=1e-3)
+    assert between[2] == 0 and np.isnan(reach[2])
+    # starting 5 mm from the cube or fully open, the verdicts are the same
+    for clearance in (0.005, 0.04):
+        res = GraspSimulator({"preclose_clearance": clearance}).evaluate(cube(), grasps, mass=0.05)
+        assert res.reason.tolist() == ["success", "success", "empty"]

@@ -46,7 +46,16 @@ class SimConfig:
     penetration_tolerance: float = 0.0005  # m, deeper than this is a collision
 
     # --- physics ----------------------------------------------------------------------------
-    time_step: float = 1.0 / 120.0  # s; measured: agrees with FleX as well as 1/240 s, 2x faster
+    # s; measured on the subset's training files (docs/simulator.md, Dec 15): 1/240 s agrees
+    # better with FleX (balanced accuracy 0.831 against 0.807, mostly on heavy objects) in
+    # twice the steps, which would take the simulator below its 20 grasps/s per core
+    time_step: float = 1.0 / 120.0
+    # Bullet steps within each time step once the hand has closed (pybullet's numSubSteps):
+    # the held object's contacts are resolved at time_step / motion_substeps while the hand's
+    # script and the checks still run once per time step. Measured (docs/simulator.md): 2
+    # lifts the training files' agreement from 0.819 to 0.827 (heavy files 0.746 to 0.774)
+    # at 1.35-1.65 times the time, so 1 stays the default
+    motion_substeps: int = 1
     solver_iterations: int = 200  # measured: at pybullet's 50, 78% of the mug's closings end
     # more than 1 mm inside a finger
     finger_speed: float = 0.05  # m/s per finger while closing; measured: 0.1 agrees no better
@@ -65,7 +74,19 @@ class SimConfig:
     finger_edge_radius: float = 0.003  # m, the fingers' edges rounded by this; measured: FleX
     # drops cylinders touching the last ~2 mm of a pad, a sharp-edged pad holds them
     finger_mass: float = 0.1  # kg, panda.urdf's finger links
+    # kg, the hand's base. The hand is kinematic only at the resets of each step: within a step
+    # it is a dynamic body the contacts push, so a hand as light as the Panda's (0.81 kg) is
+    # pushed back by a swung 0.4 kg bottle and lets go of it, and while lifting an object of
+    # mass m creeps at about m / (m + M) x g x time_step per step. Measured on the training
+    # files (docs/simulator.md): 0.81 kg drops 62% of the >= 100 g objects' FleX successes,
+    # 1000 kg 46% (60 grasps a file, the held-out files: 0.791 -> 0.805 balanced accuracy)
+    hand_mass: float = 1000.0
     close_time: float = 1.0  # s allowed for closing; 0.8 s covers the full 4 cm stroke
+    # m, each finger starts this far from the object's farthest point between the pads (found
+    # on the exact mesh) rather than fully open: the empty part of the approach is not
+    # simulated. 5 mm is 0.1 s at finger_speed, far more than the step or two the fingers
+    # take to reach that speed; 0.04 starts them fully open
+    preclose_clearance: float = 0.005
 
     # --- what follows the closing --------------------------------------------------------------
     # "shake": ACRONYM's FleX test below (validated against its labels, the default); "lift":
@@ -132,8 +153,8 @@ class SimConfig:
                 raise ValueError(f"SimConfig.{f.name}: expected a number, got {value!r}")
             if not value >= 0:  # also rejects NaN
                 raise ValueError(f"SimConfig.{f.name}: must be a non-negative number, got {value}")
-        for name in ("density", "time_step", "solver_iterations", "finger_speed",
-                     "finger_force_per_kg", "force_reference_mass", "finger_mass",
+        for name in ("density", "time_step", "motion_substeps", "solver_iterations", "finger_speed",
+                     "finger_force_per_kg", "force_reference_mass", "finger_mass", "hand_mass",
                      "close_time", "shake_frequency", "rotation_time",
                      "surface_sample_spacing", "blow_up_speed", "shell_depth", "shell_max_faces",
                      "lift_speed", "lift_drop_distance"):

@@ -6,6 +6,8 @@
   part's centroid lying inside the object.
 - Nothing between the fingers: no object surface point in the closing region (and the region
   not inside the object), so closing cannot hold anything.
+- How far the object reaches toward the open fingers, so that the physics can start them
+  close to it (``SimConfig.preclose_clearance``) instead of simulating their empty approach.
 
 Deciding these on the exact mesh, not on the convex pieces used for the dynamics, keeps the
 pieces' approximations from failing grasps that clear the real surface. The surface points are
@@ -77,13 +79,16 @@ class Precheck:
             inside[candidates] = self.mesh.contains(points[candidates])
         return inside
 
-    def run(self, T_obj_grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) bool initial collision and (N,) int object points between the open fingers."""
+    def run(self, T_obj_grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N,) bool initial collision, (N,) int object points between the open fingers and
+        (N,) float how far from the hand's centre plane (m, along the closing axis) the
+        farthest of them lies: NaN where none does."""
         T = np.asarray(T_obj_grasp, dtype=np.float64)
         parts = _gripper_parts()
         region = gripper.closing_region_bounds(gripper.MAX_OPENING)
         collides = np.zeros(len(T), dtype=bool)
         between = np.zeros(len(T), dtype=np.int64)
+        reach = np.full(len(T), np.nan)
         lo = np.min([box[0] for _, box, _ in parts], axis=0)
         hi = np.max([box[1] for _, box, _ in parts], axis=0)
         for i, (R, t) in enumerate(zip(T[:, :3, :3], T[:, :3, 3], strict=True)):
@@ -100,11 +105,14 @@ class Precheck:
                     if (signed.max(axis=0) < -self.tolerance).any():
                         collides[i] = True
                         break
-            between[i] = int(_in_box(p, region[0], region[1]).sum())
+            in_region = _in_box(p, region[0], region[1])
+            between[i] = int(in_region.sum())
+            if between[i]:
+                reach[i] = float(np.abs(p[0, in_region]).max())
         # parts or a closing region swallowed whole: their centres lie inside the object
         centres = [c for _, _, c in parts] + [region.mean(axis=0)]
         world = np.einsum("nij,kj->nki", T[:, :3, :3], np.array(centres)) + T[:, None, :3, 3]
         inside = self.inside(world.reshape(-1, 3)).reshape(len(T), len(centres))
         collides |= inside[:, :3].any(axis=1)
         between[inside[:, 3]] = np.maximum(between[inside[:, 3]], 1)
-        return collides, between
+        return collides, between, reach

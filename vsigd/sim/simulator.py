@@ -79,12 +79,12 @@ def _run_block(grasps: np.ndarray) -> tuple[list, float]:
     """Verdicts (reason, simulated, motion closing, motion shaking) of one block, and the
     block's precheck time."""
     start = time.perf_counter()
-    collides, between = _worker["precheck"].run(grasps)
+    collides, between, reach = _worker["precheck"].run(grasps)
     precheck_s = time.perf_counter() - start
     nan = float("nan")
     verdicts, world = [], None
     try:
-        for T, collide, count in zip(grasps, collides, between, strict=True):
+        for T, collide, count, near in zip(grasps, collides, between, reach, strict=True):
             if collide:
                 verdicts.append(("initial_collision", False, nan, nan))
             elif count == 0:
@@ -92,7 +92,7 @@ def _run_block(grasps: np.ndarray) -> tuple[list, float]:
             else:
                 if world is None:
                     world = GraspWorld(_worker["model"], _worker["pieces"], _worker["config"])
-                o = world.safe_run(T)
+                o = world.safe_run(T, near)
                 verdicts.append((o.reason, True, o.object_motion_closing,
                                  o.object_motion_shaking))
     finally:

@@ -3,9 +3,10 @@
 Frames: the world is the gripper frame at the start of a test (the hand starts at the identity),
 so the object starts at ``T_world_obj = inv(T_obj_grasp)``; the object body sits in its
 principal frame (``ObjectModel.T_obj_com``). The hand is kinematic: every step sets its base to
-the scripted pose and velocity, so contacts cannot push it. Its fingers are prismatic joints,
-coupled like the Panda's, driven at ``finger_speed`` under a force limit. The object is a free
-body without gravity, as in ACRONYM's FleX test.
+the scripted pose and velocity, and its base is heavy (``hand_mass``) so that contacts cannot
+push it within a step. Its fingers are prismatic joints, coupled like the Panda's, driven at
+``finger_speed`` under a force limit, from ``preclose_clearance`` beyond the object. The object
+is a free body without gravity, as in ACRONYM's FleX test.
 
 The test (``config.protocol``): close (until the fingers stop or meet), then
 
@@ -64,11 +65,6 @@ with _quiet(1, 2):  # errors still surface: an ImportError is raised after the b
     import pybullet
     from pybullet_utils.bullet_client import BulletClient
 
-HAND_MASS = 0.81  # kg, panda.urdf's panda_hand (moot for a kinematic hand; keeps it well posed)
-# kg, the hand's base while lifting: between the resets that make it kinematic the hand is a
-# dynamic body, and the object's weight pushes it along, so an object of mass m creeps at about
-# m / (m + M) x g x time_step per step
-LIFT_HAND_MASS = 1000.0
 PALM_SLABS = 4  # smaller convex pieces make cheaper palm contacts
 # m, how far apart Bullet still keeps contact points (its default 0.02): 0.002 keeps fewer
 # contact points per closed grasp and a shorter step
@@ -152,7 +148,7 @@ class GraspWorld:
             finger_shapes.append(b.createCollisionShape(pybullet.GEOM_MESH,
                                                         vertices=vertices.tolist()))
         self.hand = b.createMultiBody(
-            baseMass=HAND_MASS, baseCollisionShapeIndex=palm_shape,
+            baseMass=c.hand_mass, baseCollisionShapeIndex=palm_shape,
             linkMasses=[c.finger_mass] * 2,
             linkCollisionShapeIndices=finger_shapes,
             linkVisualShapeIndices=[-1, -1],
@@ -169,23 +165,19 @@ class GraspWorld:
                              spinningFriction=c.torsional_friction)
         # a call of its own: pybullet drops the other settings of a call that sets the margin
         b.changeDynamics(self.hand, -1, collisionMargin=c.collision_margin)
-        info = b.getDynamicsInfo(self.hand, -1)
-        self.hand_dynamics = {"mass": info[0], "localInertiaDiagonal": info[2]}
-        self.hand_heavy = False
 
-    def _reset_hand(self):
-        """Open the hand at the identity and couple its fingers afresh.
+    def _reset_hand(self, stroke: float = 0.0):
+        """Open the hand at the identity, each finger ``stroke`` m closed from fully open, and
+        couple the fingers afresh.
 
         The coupling is rebuilt for every grasp because Bullet warm-starts a constraint with
         its last impulse: a kept one would carry the previous grasp into this one.
         """
         b, c = self.bullet, self.config
         self._set_hand(*REST)
-        if self.hand_heavy:  # after a lift: the closing as in "shake"
-            b.changeDynamics(self.hand, -1, **self.hand_dynamics)
-            self.hand_heavy = False
+        b.setPhysicsEngineParameter(numSubSteps=0)  # the closing: one Bullet step a time step
         for j in (0, 1):
-            b.resetJointState(self.hand, j, 0.0, 0.0)
+            b.resetJointState(self.hand, j, stroke, 0.0)
         if self.gear is not None:
             b.removeConstraint(self.gear)
         # the Panda's fingers are coupled (its URDF's mimic joint); free fingers let the pinched
@@ -286,17 +278,23 @@ class GraspWorld:
         for j in (0, 1):
             self.bullet.setJointMotorControl2(self.hand, j, pybullet.TORQUE_CONTROL, force=force)
 
-    def safe_run(self, T_obj_grasp: np.ndarray) -> Outcome:
+    def safe_run(self, T_obj_grasp: np.ndarray, reach: float = float("nan")) -> Outcome:
         """``run``, with an engine error or a non-finite state recorded as "blew_up"."""
         try:
-            return self.run(T_obj_grasp)
+            return self.run(T_obj_grasp, reach)
         except (pybullet.error, FloatingPointError, ValueError):
             return Outcome("blew_up", 0, float("nan"), float("nan"))
 
-    def run(self, T_obj_grasp: np.ndarray) -> Outcome:
+    def run(self, T_obj_grasp: np.ndarray, reach: float = float("nan")) -> Outcome:
+        """One grasp; ``reach``: how far from the hand's centre plane the object lies between
+        the pads (Precheck), so that each finger starts ``preclose_clearance`` beyond it
+        (NaN: fully open)."""
         b, c = self.bullet, self.config
         nan = float("nan")
-        self._reset_hand()
+        stroke = 0.0  # per finger, from fully open
+        if np.isfinite(reach):
+            stroke = max(0.0, gripper.MAX_OPENING / 2 - reach - c.preclose_clearance)
+        self._reset_hand(stroke)
         T_world_obj = invert(T_obj_grasp)
         self._spawn_object(T_world_obj)
         start = self._object_pose()
@@ -317,6 +315,7 @@ class GraspWorld:
         motion_closing = _rotation_angle(start, closed)
         if not self.held():
             return Outcome("slipped", steps, motion_closing, nan)
+        b.setPhysicsEngineParameter(numSubSteps=c.motion_substeps)
         if c.protocol == "lift":
             return self._lift(T_world_obj[:3, 2], closed, steps, motion_closing)
         free_steps = 0
@@ -345,8 +344,6 @@ class GraspWorld:
         # the hand, a dynamic body between the resets that make it kinematic, and the contacts
         # would see the two fall together
         weight = (-c.lift_gravity * self.model.mass * up).tolist()
-        b.changeDynamics(self.hand, -1, mass=LIFT_HAND_MASS)
-        self.hand_heavy = True
         held_at = closed[:3, 3]  # the centre of mass in the hand's frame (the hand is at rest)
         start_force = self.finger_force
         end_force = max(self.finger_force, c.lift_finger_force_per_kg * self.model.mass)
