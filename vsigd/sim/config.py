@@ -54,7 +54,7 @@ class SimConfig:
     # the held object's contacts are resolved at time_step / motion_substeps while the hand's
     # script and the checks still run once per time step. Measured (docs/simulator.md): 2
     # lifts the training files' agreement from 0.819 to 0.827 (heavy files 0.746 to 0.774)
-    # at 1.35-1.65 times the time, so 1 stays the default
+    # but not the held-out files' (0.805 either way), at 1.35-1.65 times the time
     motion_substeps: int = 1
     solver_iterations: int = 200  # measured: at pybullet's 50, 78% of the mug's closings end
     # more than 1 mm inside a finger
