@@ -136,8 +136,9 @@ class GraspCriticTask(BaseTask):
         cloud's centred frame (``norms``, as the sampler fits them): the critic's guidance in
         the sampler's noise-free steps (vsigd.sampling.grasp_sampler)."""
         self.eval()
-        code, scale, cloud = conditioning_inputs(
-            self.encode, clouds, norms, np.random.default_rng(seed), self.device)
+        with torch.no_grad():  # the gradient is the pose's; the shape code is a constant here
+            code, scale, cloud = conditioning_inputs(
+                self.encode, clouds, norms, np.random.default_rng(seed), self.device)
         return lambda T: -F.logsigmoid(self.logits(code, T, scale, cloud))
 
     @torch.no_grad()
