@@ -95,6 +95,9 @@ def test_config_overrides_and_typos():
         SimConfig(rotation_axis="w")
     with pytest.raises(ValueError, match="time_step"):
         SimConfig(time_step=0.0)
+    # a number given as text (an unparsed command-line value) is named, not passed to pybullet
+    with pytest.raises(ValueError, match="finger_edge_radius: expected a number, got '0.002'"):
+        SimConfig.from_any({"finger_edge_radius": "0.002"})
 
 
 def test_the_force_rule_is_linear_at_exponent_one_and_pivots_on_the_reference_mass():

@@ -231,13 +231,14 @@ class GraspCriticDataModule(SplitDataModule):
                                  f"!= {fingerprint}): label this one with `python -m vsigd "
                                  f"label-grasps --data {root}`")
 
-    def _dataset(self, split: str, repeats: int = 1):
+    def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
-        dataset = GraspCriticDataset(h.root, split, self.max_points, h.num_grasps, self.cloud,
+        root = root or h.root
+        dataset = GraspCriticDataset(root, split, self.max_points, h.num_grasps, self.cloud,
                                      h.rotate, repeats, h.seed, self.extra, h.extra_fraction,
                                      h.view_noise)
         if dataset.skipped:
-            warnings.warn(f"{h.root} ({split}): {len(dataset.skipped)} object(s) without a "
+            warnings.warn(f"{root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"labelled grasp left out: {', '.join(dataset.skipped[:10])}",
                           stacklevel=2)
         return dataset

@@ -164,10 +164,14 @@ class GraspDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
                  partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0, view_noise: float = 0.0):
+                 seed: int = 0, view_noise: float = 0.0,
+                 extra_train_roots: list[str] | None = None):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
+            extra_train_roots: more such folders whose training splits join ``root``'s (e.g.
+                the synthetic demo objects beside the ACRONYM subset); validation and test
+                are ``root``'s alone.
             batch_size: objects per batch; each brings ``num_grasps`` grasps.
             num_points: cloud size, or [min, max] to draw a size per batch (one model for sparse
                 and dense clouds).
@@ -187,12 +191,13 @@ class GraspDataModule(SplitDataModule):
         self._set_clouds(num_points, cloud, partial_prob)
         self.collate = RefitCollate(num_points)
 
-    def _dataset(self, split: str, repeats: int = 1):
+    def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
-        dataset = GraspDataset(h.root, split, self.max_points, h.num_grasps, self.cloud,
+        root = root or h.root
+        dataset = GraspDataset(root, split, self.max_points, h.num_grasps, self.cloud,
                                h.rotate, repeats, h.seed, h.view_noise)
         if dataset.skipped:
-            warnings.warn(f"{h.root} ({split}): {len(dataset.skipped)} object(s) without a "
+            warnings.warn(f"{root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"successful grasp left out: {', '.join(dataset.skipped[:10])}",
                           stacklevel=2)
         return dataset

@@ -10,7 +10,7 @@ import lightning as L
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 CLOUDS = ("full", "partial", "mixed")
 
@@ -91,12 +91,21 @@ class SplitDataModule(L.LightningDataModule):
         self.collate = PointCountCollate(num_points)
         self.max_points = self.collate.range[1]
 
-    def _dataset(self, split: str, repeats: int = 1):
+    def _dataset(self, split: str, repeats: int = 1, root=None):
+        """The ``split`` of the dataset folder ``root`` (default: ``hparams.root``)."""
         raise NotImplementedError
+
+    def _train_set(self):
+        """The training split of ``root``, joined by those of ``extra_train_roots`` (e.g. the
+        synthetic objects beside a real benchmark; validation and test stay ``root``'s)."""
+        h = self.hparams
+        extra = list(h.get("extra_train_roots") or [])
+        sets = [self._dataset("train", h.repeats, root) for root in [h.root, *extra]]
+        return sets[0] if len(sets) == 1 else ConcatDataset(sets)
 
     def setup(self, stage: str | None = None):
         if stage in ("fit", None):
-            self.train_set = self._dataset("train", self.hparams.repeats)
+            self.train_set = self._train_set()
         if stage in ("fit", "validate", None):
             self.val_set = self._dataset("val")
         if stage in ("test", "predict", None):

@@ -78,10 +78,12 @@ class ShapeDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_queries: int = 4096,
                  cloud: str = "full", partial_prob: float = 0.5, rotate: bool = True,
-                 repeats: int = 1, seed: int = 0):
+                 repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
+            extra_train_roots: more such folders whose training splits join ``root``'s;
+                validation is ``root``'s alone.
             num_points: encoder input size, or [min, max] to draw a size per batch (trains
                 one model for sparse and dense clouds).
             num_queries: SDF samples per object per item.
@@ -92,8 +94,8 @@ class ShapeDataModule(SplitDataModule):
         self.save_hyperparameters()
         self._set_clouds(num_points, cloud, partial_prob)
 
-    def _dataset(self, split: str, repeats: int = 1):
+    def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
-        return ShapeSDFDataset(h.root, split, self.max_points, h.num_queries, self.cloud,
+        return ShapeSDFDataset(root or h.root, split, self.max_points, h.num_queries, self.cloud,
                                h.rotate, repeats, h.seed)
 
