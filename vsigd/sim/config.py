@@ -147,9 +147,7 @@ class SimConfig:
                              f"{ROTATION_AXES}")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.type == "str":  # the names checked above
-                if not isinstance(value, str):
-                    raise ValueError(f"SimConfig.{f.name}: expected a name, got {value!r}")
+            if f.type == "str":  # checked above against their lists of names
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"SimConfig.{f.name}: expected a number, got {value!r}")
