@@ -73,7 +73,9 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--critic", help="a GraspCritic checkpoint ranking the candidates, with --ckpt")
     p.add_argument("--oversample", type=int, default=None,
-                   help="candidates per grasp kept (default: the config's or checkpoint's)")
+                   help="candidates per grasp kept (default: the config's or checkpoint's); "
+                        "--oversample 8 times the refill's worst case, an object whose "
+                        "candidates are all short of feasible")
     args = p.parse_args(argv)
     from vsigd.grasping import GraspGenerator
 
@@ -83,13 +85,14 @@ def main(argv=None):
     else:
         generator = default_generator()
     if args.oversample:
-        generator.selection = dataclasses.replace(generator.selection,
-                                                  oversample=args.oversample)
+        generator.selection = dataclasses.replace(generator.selection, oversample=args.oversample,
+                                                  max_oversample=None)
     s = generator.sampler
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
           f"{s.evaluations} energy gradients per candidate, "
-          f"{generator.selection.oversample} candidates per grasp"
+          f"{generator.selection.oversample} candidates per grasp "
+          f"(refilled up to {generator.selection.refill_limit} where short)"
           + (", ranked by the critic" if getattr(generator, "critic", None) else ""))
     cloud = cylinder_cloud()
     print(f"{'grasps':>7} {'GrOpt':>6} {'seconds':>8} {'ms/gradient':>12}")

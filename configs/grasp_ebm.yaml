@@ -77,6 +77,9 @@ model:
       oversample: 2  # doubles the sampling time (100 grasps: ~1.5-2 s on 2 cores, in budget)
       max_points_in_hand: 0
       min_points_between: 1
+      # refill: an object with fewer feasible candidates than grasps asked for samples more,
+      # up to 8x (4x the time, on such objects only; the others cost nothing more)
+      max_oversample: 8
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's

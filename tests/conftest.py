@@ -8,6 +8,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 ACRONYM_ROOT = REPO.parent / "shared" / "data" / "acronym"
+ACRONYM_SUBSET_ROOT = REPO.parent / "shared" / "data" / "acronym_subset"
 
 
 @pytest.fixture(scope="session")
@@ -15,6 +16,14 @@ def acronym_root() -> Path:
     if not (ACRONYM_ROOT / "grasps").is_dir():
         pytest.skip(f"ACRONYM examples not found at {ACRONYM_ROOT}")
     return ACRONYM_ROOT
+
+
+@pytest.fixture(scope="session")
+def acronym_subset_root() -> Path:
+    """The 97-object ACRONYM subset (../shared/data/acronym_subset)."""
+    if not (ACRONYM_SUBSET_ROOT / "grasps").is_dir():
+        pytest.skip(f"the ACRONYM subset is not at {ACRONYM_SUBSET_ROOT}")
+    return ACRONYM_SUBSET_ROOT
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-import pytest
 import trimesh
 
 from data_prep.cli import main
@@ -74,19 +73,16 @@ def test_build_keeps_all_2000_grasps_and_their_labels(acronym_root, acronym_gras
     assert main(["inspect", str(out)]) == 0
 
 
-SUBSET = Path(__file__).resolve().parents[2] / "shared" / "data" / "acronym_subset"
 SUBSET_CONFIG = str(Path(__file__).resolve().parents[1] / "configs" / "data" /
                     "acronym_subset.yaml")
 
 
-def test_a_slice_of_the_subset_splits_by_object(tmp_path):
+def test_a_slice_of_the_subset_splits_by_object(tmp_path, acronym_subset_root):
     """Four Bowl files, two shapes at two scales each: every file keeps its 2000 FleX labels
     and the two scales of one shape land in one split."""
-    if not (SUBSET / "grasps").is_dir():
-        pytest.skip(f"the ACRONYM subset is not at {SUBSET}")
     out = tmp_path / "slice"
     assert main(["build", "--config", SUBSET_CONFIG, "--out", str(out), "--no-progress",
-                 f"source.root={SUBSET}", "source.categories=[Bowl]", "source.limit=4",
+                 f"source.root={acronym_subset_root}", "source.categories=[Bowl]", "source.limit=4",
                  "splits.val=0.0", "splits.test=0.5", *SMALL]) == 0
     manifest = load_manifest(out)
     ids = object_ids(manifest)

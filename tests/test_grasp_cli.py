@@ -48,6 +48,18 @@ def test_grasp_command_writes_grasps_energies_and_config(tiny_grasp_ebm_ckpt,
     assert not list(tmp_path.glob(".*.tmp")) and not list(tmp_path.glob(".grasps*"))
 
 
+def test_grasp_command_takes_the_selection_and_its_refill(tiny_grasp_ebm_ckpt, clouds, tmp_path):
+    cloud_file = tmp_path / "cloud.npy"
+    np.save(cloud_file, clouds[0])
+    out = tmp_path / "grasps.npz"
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num", "6", "--oversample", "2",
+                  "--max-oversample", "4") == 0
+    with np.load(out) as data:
+        assert data["grasps"].shape == (6, 4, 4)
+        selection = json.loads(str(data["config"]))["selection"]
+    assert selection["oversample"] == 2 and selection["max_oversample"] == 4
+
+
 def test_generator_batches_objects_and_answers_in_the_cloud_frame(tiny_grasp_ebm_ckpt, clouds):
     generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, sampler={"num_levels": 2})
     assert generator.sampler.num_levels == 2
@@ -85,6 +97,10 @@ def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_v
         (tiny_shape_vae_ckpt, good, [], "'grasp_ebm' checkpoint is needed"),
         (tiny_grasp_ebm_ckpt, good, ["--num", "0"], "--num must be at least 1"),
         (tiny_grasp_ebm_ckpt, good, ["--gropt"], "--gropt needs --gripper-sdf"),
+        (tiny_grasp_ebm_ckpt, good, ["--max-oversample", "0"], "--max-oversample must be a "
+         "positive integer"),
+        (tiny_grasp_ebm_ckpt, good, ["--oversample", "4", "--max-oversample", "2"],
+         "max_oversample must be an integer of at least oversample (4)"),
     ]
     for ckpt, cloud, extra, message in cases:
         assert _grasp(ckpt, cloud, out, *extra) == 1, message

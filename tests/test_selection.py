@@ -1,7 +1,10 @@
 """Selection of sampled grasps by the observed cloud (vsigd.sampling.selection)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+import torch
 import trimesh
 
 from vsigd.geometry import gripper
@@ -47,3 +50,47 @@ def test_bad_settings_are_named():
         SelectionConfig(oversample=0)
     with pytest.raises(ValueError, match="min_points_between"):
         SelectionConfig(min_points_between=-1)
+
+
+class _CountingFlat:
+    """A zero energy: the sampler returns its prior's draws (uniform rotations about the
+    object); counts the clouds each draw conditions on."""
+
+    def __init__(self):
+        self.draws = []
+
+    def condition(self, clouds, norms, rng, device):
+        self.draws.append(len(clouds))
+        return lambda T, sigma: torch.zeros(T.shape[:2])
+
+
+def test_refill_draws_more_for_the_objects_short_of_feasible_grasps_only(cube_cloud):
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.langevin import LangevinConfig
+
+    prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
+    strict = SelectionConfig(oversample=2)  # the cube must be between the fingers, none inside
+    loose = SelectionConfig(oversample=2, min_points_between=0, max_points_in_hand=10**6)
+
+    def run(selection, clouds):
+        model = _CountingFlat()
+        grasps, _ = sample_grasps(model, clouds, 8, prior_only, 8.0, selection=selection)
+        ok = [feasible(c, g, selection) for c, g in zip(clouds, grasps, strict=True)]
+        return grasps, np.array([o.sum() for o in ok]), model.draws
+
+    # prior draws: few random poses hold a 4 cm cube between the pads without touching it
+    _, plain, draws = run(strict, [cube_cloud])
+    assert draws == [1] and plain[0] < 8
+    _, refilled, draws = run(dataclasses.replace(strict, max_oversample=64), [cube_cloud])
+    assert refilled[0] == 8 and len(draws) > 1  # enough feasible ones, from more draws
+    # an object whose first draw is all feasible is drawn once: the same grasps as without
+    first, _, _ = run(loose, [cube_cloud, cube_cloud + 1.0])
+    again, _, draws = run(dataclasses.replace(loose, max_oversample=64),
+                          [cube_cloud, cube_cloud + 1.0])
+    assert draws == [2]
+    np.testing.assert_array_equal(first, again)
+
+
+def test_refill_limit_below_oversample_is_named():
+    with pytest.raises(ValueError, match="max_oversample must be an integer of at least"):
+        SelectionConfig(oversample=4, max_oversample=2)

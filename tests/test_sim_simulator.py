@@ -61,6 +61,25 @@ def test_one_and_two_workers_agree():
     assert len(set(one.reason)) > 1  # the batch mixes verdicts, so the check has teeth
 
 
+def test_a_verdict_does_not_depend_on_the_grasps_simulated_before_it(acronym_subset_root):
+    """Each grasp alone against all of them in one world (a real bottle's first FleX grasps:
+    a world that carried Bullet's state from grasp to grasp turned the second one's success
+    into a loss)."""
+    from vsigd.data.acronym import load_mesh
+    from vsigd.sim.inputs import read_grasps
+
+    grasps = read_grasps(acronym_subset_root / "grasps" /
+                         "Bottle_15787789482f045d8add95bf56d3d2fa_0.010392391422627425.h5")
+    mesh = load_mesh(acronym_subset_root / grasps.mesh_file, grasps.scale)
+    T = grasps.transforms[:4]
+    sim = GraspSimulator()
+    together = sim.evaluate(mesh, T, mass=grasps.mass, friction=grasps.friction).reason
+    alone = [sim.evaluate(mesh, t[None], mass=grasps.mass, friction=grasps.friction).reason[0]
+             for t in T]
+    assert together.tolist() == alone
+    assert len(set(alone)) > 1  # held and lost grasps: the check has teeth
+
+
 def test_a_grasp_that_blows_up_is_recorded_not_raised(monkeypatch):
     real_run = GraspWorld.run
     calls = []

@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
+    p.add_argument("--max-oversample", type=int, default=None,
+                   help="refill: an object with fewer feasible candidates than grasps asked for "
+                        "samples more, up to this many per grasp (vsigd.sampling.selection; "
+                        "default: the checkpoint's)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--dry-run", action="store_true",
@@ -106,7 +110,7 @@ def build_methods(args):
     from vsigd.grasping import GraspGenerator
 
     out = MethodSet()
-    selection = selection_override(args.oversample)
+    selection = selection_override(args.oversample, args.max_oversample)
     ours = GraspGenerator.from_checkpoint(args.ckpt, gripper_sdf=args.gripper_sdf,
                                           device=args.device, selection=selection,
                                           sampler=args.sampler)

@@ -98,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
+    p.add_argument("--max-oversample", type=int, default=None,
+                   help="refill: an object with fewer feasible candidates than grasps asked for "
+                        "samples more, up to this many per grasp (vsigd.sampling.selection; "
+                        "default: the checkpoint's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=None,
@@ -106,12 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def selection_override(oversample):
-    if oversample is None:
-        return None
-    if oversample < 1:
-        raise ValueError(f"--oversample must be a positive integer, got {oversample}")
-    return {"oversample": oversample}
+def selection_override(oversample, max_oversample=None):
+    """The selection settings given on the command line, over the checkpoint's (None: none)."""
+    given = {k: v for k, v in (("oversample", oversample), ("max_oversample", max_oversample))
+             if v is not None}
+    for key, value in given.items():
+        if value < 1:
+            raise ValueError(f"--{key.replace('_', '-')} must be a positive integer, got {value}")
+    return given or None
 
 
 def _simulate(mesh_path, grasps, mass, friction):
@@ -228,7 +234,7 @@ def main(argv=None) -> int:
         points = load_point_cloud(args.pointcloud) if inputs is None else None
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            selection=selection_override(args.oversample), critic=args.critic)
+            selection=selection_override(args.oversample, args.max_oversample), critic=args.critic)
         if inputs is None:
             grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
                                                   seed=args.seed, progress=args.progress)

@@ -19,7 +19,10 @@ import torch
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import SelectionConfig, select
+from vsigd.sampling.selection import SelectionConfig, feasible, rank
+
+# each refill round's seed is the last one's plus this: its prior draw and Langevin noise are new
+_REFILL_SEED_STEP = 7919
 
 
 @torch.no_grad()
@@ -42,19 +45,61 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     object's grasps best first (feasible first with selection).
     """
     selection = selection or SelectionConfig()
+    clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
+    if initial is not None:
+        initial = np.array(initial, dtype=np.float64)
+        if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
+            raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
+                             f"got {initial.shape}")
+
+    def draw(indices, count, round_seed, start=None):
+        return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
+                           translation_scale, gripper_sdf, gropt, critic, round_seed, device,
+                           progress, critic_guidance, start)
+
+    T, score = draw(range(len(clouds)), num * selection.oversample, seed, initial)
+    if selection.oversample == 1:  # no selection
+        order = np.argsort(score, axis=1, kind="stable")[:, :num]
+        return (np.take_along_axis(T, order[..., None, None], axis=1),
+                np.take_along_axis(score, order, axis=1))
+    candidates = [[t] for t in T]
+    scores = [[e] for e in score]
+    ok = [feasible(c, t, selection) for c, t in zip(clouds, T, strict=True)]
+    # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
+    # what they have) until they have enough or reach ``max_oversample`` x ``num``
+    drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
+    while initial is None and drawn < limit:
+        short = [b for b, o in enumerate(ok) if o.sum() < num]
+        if not short:
+            break
+        count = min(drawn, limit - drawn)
+        round_seed += _REFILL_SEED_STEP
+        T_more, score_more = draw(short, count, round_seed)
+        for b, t, e in zip(short, T_more, score_more, strict=True):
+            candidates[b].append(t)
+            scores[b].append(e)
+            ok[b] = np.concatenate([ok[b], feasible(clouds[b], t, selection)])
+        drawn += count
+    picked = [rank(np.concatenate(t), np.concatenate(e), o, num)
+              for t, e, o in zip(candidates, scores, ok, strict=True)]
+    return np.stack([p[0] for p in picked]), np.stack([p[1] for p in picked])
+
+
+def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
+                translation_scale: float, gripper_sdf, gropt: GrOptConfig | None, critic,
+                seed: int, device, progress: bool, critic_guidance: float,
+                initial: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, count, 4, 4), scores
+    (B, count)); ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps each)."""
     rng = np.random.default_rng(seed)
     generator = torch.Generator().manual_seed(seed)
-    clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
     norms = [Normalization.fit(c) for c in clouds]
     energy_fn = energy_model.condition(clouds, norms, rng, device)
     if initial is None:
         radius = torch.tensor([n.scale for n in norms], dtype=torch.float32) / RADIUS_MARGIN
-        T0 = sample_prior(len(clouds), num * selection.oversample, radius, generator).to(device)
+        T0 = sample_prior(len(clouds), count, radius, generator).to(device)
     else:
-        T0 = np.array(initial, dtype=np.float64)
-        if T0.ndim != 4 or T0.shape[0] != len(clouds) or T0.shape[1] < num:
-            raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
-                             f"got {T0.shape}")
+        T0 = initial.copy()
         T0[..., :3, 3] -= np.stack([n.center for n in norms])[:, None]
         T0 = torch.as_tensor(T0, dtype=torch.float32, device=device)
     costs = []
@@ -79,10 +124,4 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
         T[b, :, :3, 3] += n.center
     if critic is not None:
         score = -critic.log_prob(clouds, T)
-    if selection.oversample == 1:
-        order = np.argsort(score, axis=1, kind="stable")[:, :num]
-        return (np.take_along_axis(T, order[..., None, None], axis=1),
-                np.take_along_axis(score, order, axis=1))
-    picked = [select(c, t, e, num, selection)[:2]
-              for c, t, e in zip(clouds, T, score, strict=True)]
-    return np.stack([p[0] for p in picked]), np.stack([p[1] for p in picked])
+    return T, score

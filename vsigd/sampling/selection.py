@@ -7,7 +7,12 @@ observed point cloud (metres, the cloud's frame):
   the hand would start in collision with what is seen) and at least ``min_points_between`` in
   the closing region (there is something to close on);
 - ranked: the feasible candidates by energy (lowest first), then the infeasible ones by energy,
-  so exactly the number asked for always comes back.
+  so exactly the number asked for always comes back;
+- refilled: with ``max_oversample`` above ``oversample``, an object with fewer feasible
+  candidates than grasps asked for draws as many candidates again (doubling them), until it
+  has enough or ``max_oversample`` x the grasps asked for (vsigd.sampling.grasp_sampler). The
+  model's typical objects pass the first round and cost nothing more; one whose grasps mostly
+  start in collision with what is seen gets more draws instead of its infeasible ones.
 
 A single view sees only the near side: points the camera missed cannot veto a grasp, so the
 check is a filter of what is observed, not a collision test of the whole object. The geometry
@@ -30,14 +35,24 @@ class SelectionConfig:
     oversample: int = 1  # candidates sampled per grasp returned (1: no selection)
     max_points_in_hand: int = 0  # cloud points tolerated inside the open hand
     min_points_between: int = 1  # cloud points needed between the fingers
+    max_oversample: int | None = None  # refill up to this many per grasp (None: no refill)
 
     def __post_init__(self):
         if isinstance(self.oversample, bool) or self.oversample < 1:
             raise ValueError(f"selection: oversample must be a positive integer, got "
                              f"{self.oversample!r}")
+        if self.max_oversample is not None and (isinstance(self.max_oversample, bool) or
+                                                self.max_oversample < self.oversample):
+            raise ValueError(f"selection: max_oversample must be an integer of at least "
+                             f"oversample ({self.oversample}), got {self.max_oversample!r}")
         for name in ("max_points_in_hand", "min_points_between"):
             if getattr(self, name) < 0:
                 raise ValueError(f"selection: {name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def refill_limit(self) -> int:
+        """Candidates per grasp asked for, refills included, at most."""
+        return self.oversample if self.max_oversample is None else self.max_oversample
 
 
 def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig) -> np.ndarray:
@@ -54,6 +69,11 @@ def select(cloud: np.ndarray, T_obj_grasp: np.ndarray, energy: np.ndarray, num: 
            config: SelectionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``num`` best of M candidates (M, 4, 4) with energies (M,): (grasps, energies,
     feasible mask), feasible ones first, each group by energy."""
-    ok = feasible(cloud, T_obj_grasp, config)
+    return rank(T_obj_grasp, energy, feasible(cloud, T_obj_grasp, config), num)
+
+
+def rank(T_obj_grasp: np.ndarray, energy: np.ndarray, ok: np.ndarray, num: int):
+    """The ``num`` best of M candidates whose feasibility ``ok`` (M,) is known: (grasps,
+    energies, feasible mask), feasible ones first, each group by energy."""
     order = np.lexsort((energy, ~ok))[:num]
     return T_obj_grasp[order], energy[order], ok[order]

@@ -113,40 +113,51 @@ class GraspWorld:
         self.finger_force = finger_force(config, model.mass)
         with _quiet(1):
             self.bullet = BulletClient(connection_mode=pybullet.DIRECT)
-        b = self.bullet
-        b.setGravity(0, 0, 0)
-        b.setPhysicsEngineParameter(fixedTimeStep=config.time_step,
-                                    numSolverIterations=config.solver_iterations,
-                                    contactBreakingThreshold=CONTACT_BREAKING,
-                                    deterministicOverlappingPairs=1)
+        # the shapes' files are written once; every grasp reloads them into a reset engine
+        self._files = tempfile.TemporaryDirectory()
+        tmp = Path(self._files.name)
         T_com_obj = invert(model.T_obj_com)
-        with tempfile.TemporaryDirectory() as tmp:
-            self._build_hand(Path(tmp))
-            write_pieces_obj([v @ T_com_obj[:3, :3].T + T_com_obj[:3, 3] for v in pieces],
-                             Path(tmp) / "object.obj")
-            self.object_shape = b.createCollisionShape(pybullet.GEOM_MESH,
-                                                       fileName=str(Path(tmp) / "object.obj"))
-        self.object = None
-        self.gear = None
+        write_pieces_obj([v @ T_com_obj[:3, :3].T + T_com_obj[:3, 3] for v in pieces],
+                         tmp / "object.obj")
+        palm, left, right = gripper.gripper_meshes(gripper.MAX_OPENING)
+        write_pieces_obj(slabs(palm, PALM_SLABS), tmp / "palm.obj")
+        self._fingers = []  # (hull vertices about the origin, origin) of each finger
+        for finger in (left, right):
+            origin = finger.vertices.mean(axis=0)
+            self._fingers.append((rounded_hull(finger.vertices - origin, config.finger_edge_radius,
+                                               LINK_MARGIN).tolist(), origin.tolist()))
         self.motion = self._hand_motion() if config.protocol == "shake" else []
         self.lift_profile = self._lift_profile() if config.protocol == "lift" else []
 
+    def _reset_engine(self):
+        """An empty engine with the hand and the object's shape, as a new world has. Bullet
+        keeps state across bodies that fresh bodies and a fresh coupling do not clear: a
+        reused world changed some borderline verdicts with the grasps run before them
+        (docs/simulator.md, "Determinism and parallelism"), so every grasp starts from here
+        and its verdict depends on the grasp alone."""
+        b, c = self.bullet, self.config
+        b.resetSimulation()
+        b.setGravity(0, 0, 0)
+        b.setPhysicsEngineParameter(fixedTimeStep=c.time_step,
+                                    numSolverIterations=c.solver_iterations,
+                                    contactBreakingThreshold=CONTACT_BREAKING,
+                                    deterministicOverlappingPairs=1)
+        tmp = Path(self._files.name)
+        self.object_shape = b.createCollisionShape(pybullet.GEOM_MESH,
+                                                   fileName=str(tmp / "object.obj"))
+        self._build_hand(tmp)
+
     def close(self):
         self.bullet.disconnect()
+        self._files.cleanup()
 
     # --- bodies ---------------------------------------------------------------------------
     def _build_hand(self, tmp: Path):
         b, c = self.bullet, self.config
-        palm, left, right = gripper.gripper_meshes(gripper.MAX_OPENING)
-        write_pieces_obj(slabs(palm, PALM_SLABS), tmp / "palm.obj")
         palm_shape = b.createCollisionShape(pybullet.GEOM_MESH, fileName=str(tmp / "palm.obj"))
-        finger_shapes, finger_positions = [], []
-        for finger in (left, right):
-            origin = finger.vertices.mean(axis=0)
-            vertices = rounded_hull(finger.vertices - origin, c.finger_edge_radius, LINK_MARGIN)
-            finger_positions.append(origin.tolist())
-            finger_shapes.append(b.createCollisionShape(pybullet.GEOM_MESH,
-                                                        vertices=vertices.tolist()))
+        finger_shapes = [b.createCollisionShape(pybullet.GEOM_MESH, vertices=vertices)
+                         for vertices, _ in self._fingers]
+        finger_positions = [origin for _, origin in self._fingers]
         self.hand = b.createMultiBody(
             baseMass=c.hand_mass, baseCollisionShapeIndex=palm_shape,
             linkMasses=[c.finger_mass] * 2,
@@ -168,18 +179,12 @@ class GraspWorld:
 
     def _reset_hand(self, stroke: float = 0.0):
         """Open the hand at the identity, each finger ``stroke`` m closed from fully open, and
-        couple the fingers afresh.
-
-        The coupling is rebuilt for every grasp because Bullet warm-starts a constraint with
-        its last impulse: a kept one would carry the previous grasp into this one.
-        """
+        couple the fingers."""
         b, c = self.bullet, self.config
         self._set_hand(*REST)
         b.setPhysicsEngineParameter(numSubSteps=0)  # the closing: one Bullet step a time step
         for j in (0, 1):
             b.resetJointState(self.hand, j, stroke, 0.0)
-        if self.gear is not None:
-            b.removeConstraint(self.gear)
         # the Panda's fingers are coupled (its URDF's mimic joint); free fingers let the pinched
         # object drift with both of them along the closing axis
         self.gear = b.createConstraint(self.hand, 0, self.hand, 1, pybullet.JOINT_GEAR,
@@ -190,10 +195,7 @@ class GraspWorld:
                                     targetVelocity=c.finger_speed, force=self.finger_force)
 
     def _spawn_object(self, T_world_obj: np.ndarray):
-        """A new object body for every grasp, so that no contact survives from the last."""
         b, m = self.bullet, self.model
-        if self.object is not None:
-            b.removeBody(self.object)
         T = T_world_obj @ m.T_obj_com
         self.object = b.createMultiBody(baseMass=m.mass, baseCollisionShapeIndex=self.object_shape,
                                         basePosition=T[:3, 3].tolist(),
@@ -294,6 +296,7 @@ class GraspWorld:
         stroke = 0.0  # per finger, from fully open
         if np.isfinite(reach):
             stroke = max(0.0, gripper.MAX_OPENING / 2 - reach - c.preclose_clearance)
+        self._reset_engine()
         self._reset_hand(stroke)
         T_world_obj = invert(T_obj_grasp)
         self._spawn_object(T_world_obj)
