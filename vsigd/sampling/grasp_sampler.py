@@ -35,11 +35,13 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     """``num`` grasps for each of B clouds ((P_b, 3) metres, any frame).
 
     ``gripper_sdf`` (a GripperSDFNet) switches GrOpt on in the noise-free steps;
-    ``selection`` samples ``oversample`` x more and keeps what the cloud does not rule out;
-    ``critic`` (vsigd.tasks.grasp_critic) ranks the candidates by its predicted success, and
-    with ``critic_guidance`` > 0 its -log P(success), times that weight, joins the cost the
-    noise-free steps descend (beside GrOpt's). ``initial`` (B, M, 4, 4) T_obj_grasp starts the
-    sampler from given grasps instead of the prior (with ``steps_per_level=0``: a refinement).
+    ``selection`` samples ``oversample`` x more and keeps what the cloud does not rule out
+    (an object short of feasible candidates draws more, up to ``max_oversample`` x, unless
+    ``initial`` is given); ``critic`` (vsigd.tasks.grasp_critic) ranks the candidates by its
+    predicted success, and with ``critic_guidance`` > 0 its -log P(success), times that
+    weight, joins the cost the noise-free steps descend (beside GrOpt's). ``initial``
+    (B, M, 4, 4) T_obj_grasp starts the sampler from given grasps instead of the prior (with
+    ``steps_per_level=0``: a refinement).
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection).
