@@ -8,7 +8,7 @@ import torch
 import trimesh
 
 from vsigd.geometry import gripper
-from vsigd.sampling.selection import SelectionConfig, feasible, select
+from vsigd.sampling.selection import SelectionConfig, feasible, rank
 
 
 def pose(offset):
@@ -35,11 +35,11 @@ def test_feasible_keeps_a_centred_grasp_and_rules_out_collisions_and_misses(cube
     assert feasible(cube_cloud, grasps, SelectionConfig()).tolist() == [True, False, False, False]
 
 
-def test_select_puts_feasible_grasps_first_then_orders_by_energy(cube_cloud):
+def test_rank_puts_feasible_grasps_first_then_orders_by_energy(cube_cloud):
     grasps = np.stack([pose([0.3, 0, 0]), pose([0, 0, 0]), pose([0, 0.005, 0]),
                        pose([0, 0, -0.06])])
     energy = np.array([-5.0, 2.0, 1.0, -9.0])  # the infeasible ones have the lowest energies
-    chosen, e, ok = select(cube_cloud, grasps, energy, 3, SelectionConfig(oversample=2))
+    chosen, e, ok = rank(grasps, energy, feasible(cube_cloud, grasps, SelectionConfig()), 3)
     assert e.tolist() == [1.0, 2.0, -9.0]
     assert ok.tolist() == [True, True, False]
     np.testing.assert_allclose(chosen[0], grasps[2])

@@ -65,15 +65,9 @@ def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig
     return ok
 
 
-def select(cloud: np.ndarray, T_obj_grasp: np.ndarray, energy: np.ndarray, num: int,
-           config: SelectionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ``num`` best of M candidates (M, 4, 4) with energies (M,): (grasps, energies,
-    feasible mask), feasible ones first, each group by energy."""
-    return rank(T_obj_grasp, energy, feasible(cloud, T_obj_grasp, config), num)
-
-
 def rank(T_obj_grasp: np.ndarray, energy: np.ndarray, ok: np.ndarray, num: int):
-    """The ``num`` best of M candidates whose feasibility ``ok`` (M,) is known: (grasps,
-    energies, feasible mask), feasible ones first, each group by energy."""
+    """The ``num`` best of M candidates (M, 4, 4) with energies (M,) and feasibility ``ok``
+    (M,) (``feasible``): (grasps, energies, feasible mask), feasible ones first, each group by
+    energy."""
     order = np.lexsort((energy, ~ok))[:num]
     return T_obj_grasp[order], energy[order], ok[order]
