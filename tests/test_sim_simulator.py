@@ -63,8 +63,8 @@ def test_one_and_two_workers_agree():
 
 def test_a_verdict_does_not_depend_on_the_grasps_simulated_before_it(acronym_subset_root):
     """Each grasp alone against all of them in one world (a real bottle's first FleX grasps:
-    a world that carried Bullet's state from grasp to grasp turned the second one's success
-    into a loss)."""
+    a world that carried Bullet's state from grasp to grasp held the second one, which is lost
+    in a world of its own)."""
     from vsigd.data.acronym import load_mesh
     from vsigd.sim.inputs import read_grasps
 
