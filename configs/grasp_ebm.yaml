@@ -73,12 +73,16 @@ model:
       final_steps: 10
       final_step_scale: 2.0  # one step lands on a Gaussian's mean; GrOpt's costs move 4x as far as at 0.5
       max_step: 0.5
-    selection:  # vsigd.sampling.selection: sample 2x, keep what the cloud does not rule out
-      oversample: 2  # doubles the sampling time (100 grasps: ~1.5-2 s on 2 cores, in budget)
+    selection:  # vsigd.sampling.selection: sample 4x, keep what the cloud does not rule out
+      # 4 candidates per grasp returned rather than 2, chosen on the ACRONYM validation split:
+      # SR 0.744 -> 0.777 at 1024 points, 0.582 -> 0.623 on single views, ranked by the critic
+      # 0.770 -> 0.812 (docs/results.md, "Oversampling"); twice the sampling time of 2
+      # (docs/benchmarks.md, "Grasp sampling"); --oversample 2 on grasp/evaluate for speed
+      oversample: 4
       max_points_in_hand: 0
       min_points_between: 1
       # refill: an object with fewer feasible candidates than grasps asked for samples more,
-      # up to 8x (4x the time, on such objects only; the others cost nothing more)
+      # up to 8x (twice the time, on such objects only; the others cost nothing more)
       max_oversample: 8
     gropt:
       beta: 10.0  # the paper's

@@ -18,7 +18,7 @@ def report(tiny_grasp_ebm_ckpt, tiny_gripper_sdf_ckpt, tiny_dataset, tmp_path_fa
                    "--split", "train", "--limit", "2", "--num-grasps", "6",
                    "--num-points", "128,1024", "--partial", "--partial-views", "1",
                    "--gropt", "--gripper-sdf", str(tiny_gripper_sdf_ckpt),
-                   "--oracle", "--render-objects", "1", "--out", str(out)])
+                   "--oracle", "--full-check", "--render-objects", "1", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -26,10 +26,10 @@ def report(tiny_grasp_ebm_ckpt, tiny_gripper_sdf_ckpt, tiny_dataset, tmp_path_fa
 def test_report_has_a_row_per_object_method_and_cloud(report):
     with open(report / "per_object.csv") as f:
         rows = list(csv.DictReader(f))
-    # 2 objects x (2 model and 2 oracle methods x 3 settings + the label replay)
-    assert len(rows) == 2 * (4 * 3 + 1)
-    assert {r["method"] for r in rows} == {"ours", "ours+gropt", "oracle", "oracle+gropt",
-                                           "label-replay"}
+    # 2 objects x (3 model and 2 oracle methods x 3 settings + the label replay)
+    assert len(rows) == 2 * (5 * 3 + 1)
+    assert {r["method"] for r in rows} == {"ours", "ours+gropt", "ours+full-check", "oracle",
+                                           "oracle+gropt", "label-replay"}
     for r in rows:
         assert 0.0 <= float(r["sr"]) <= 1.0
         assert float(r["seconds"]) >= 0.0
@@ -71,7 +71,7 @@ def test_index_page_links_the_figures_and_a_3d_page_per_drawn_object(report):
     assert all((report / link).is_file() for link in links), links
     pages = sorted(link for link in links if link.startswith("objects/"))
     # --render-objects 1: one object per method, at the first cloud setting
-    assert len(pages) == 5, pages
+    assert len(pages) == 6, pages
     for page in pages:
         text = (report / page).read_text()
         assert "http" not in text

@@ -60,6 +60,28 @@ def test_grasp_command_takes_the_selection_and_its_refill(tiny_grasp_ebm_ckpt, c
     assert selection["oversample"] == 2 and selection["max_oversample"] == 4
 
 
+def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp_path, capsys):
+    """--collision-cloud is what the selection checks: the object's own points again, with
+    far-away scene points beside them, select the very grasps of a run without it; a bad one
+    is named."""
+    cloud_file, scene_file = tmp_path / "cloud.npy", tmp_path / "scene.npy"
+    np.save(cloud_file, clouds[0])
+    np.save(scene_file, np.concatenate([clouds[0], clouds[1] + [2.0, 0.0, 0.0]]))
+    plain, checked = tmp_path / "plain.npz", tmp_path / "checked.npz"
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, plain, "--num", "6", "--oversample", "4") == 0
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, checked, "--num", "6", "--oversample", "4",
+                  "--collision-cloud", str(scene_file)) == 0
+    with np.load(plain) as a, np.load(checked) as b:
+        np.testing.assert_array_equal(a["grasps"], b["grasps"])
+        assert json.loads(str(b["config"]))["collision_cloud"] == str(scene_file)
+    bad = clouds[0].copy()
+    bad[5] = np.nan
+    np.save(tmp_path / "bad.npy", bad)
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, tmp_path / "g.npz",
+                  "--collision-cloud", str(tmp_path / "bad.npy")) == 1
+    assert "collision points: 1 of 512 points are NaN" in capsys.readouterr().err
+
+
 def test_generator_batches_objects_and_answers_in_the_cloud_frame(tiny_grasp_ebm_ckpt, clouds):
     generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, sampler={"num_levels": 2})
     assert generator.sampler.num_levels == 2

@@ -94,3 +94,21 @@ def test_refill_draws_more_for_the_objects_short_of_feasible_grasps_only(cube_cl
 def test_refill_limit_below_oversample_is_named():
     with pytest.raises(ValueError, match="max_oversample must be an integer of at least"):
         SelectionConfig(oversample=4, max_oversample=2)
+
+
+def test_collision_clouds_veto_grasps_into_the_side_the_model_does_not_see(cube_cloud):
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.langevin import LangevinConfig
+
+    prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
+    selection = SelectionConfig(oversample=64)
+    seen = cube_cloud[cube_cloud[:, 0] > 0.0199]  # one face, as a camera on +x sees it
+    plain, _ = sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection)
+    checked, _ = sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0,
+                               selection=selection, collision_clouds=[cube_cloud])
+    # the same draws: on the face alone, grasps start inside the unseen cube; checked, none
+    assert feasible(cube_cloud, plain[0], SelectionConfig()).sum() < 8
+    assert feasible(cube_cloud, checked[0], SelectionConfig()).all()
+    with pytest.raises(ValueError, match="collision_clouds: expected one cloud per object"):
+        sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection,
+                      collision_clouds=[cube_cloud, cube_cloud])

@@ -141,7 +141,7 @@ class GraspGenerator:
 
     def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
                  progress: bool = False, energy_model=None, use_critic: bool = True,
-                 critic_guidance: float = 0.0):
+                 critic_guidance: float = 0.0, collision_points=None):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -152,7 +152,10 @@ class GraspGenerator:
         ``energy_model`` replaces the network's conditioned energy (e.g. the oracle of
         vsigd.sampling.oracle) under the same sampler, selection and GrOpt.
         ``critic_guidance`` > 0 also adds the critic's -log P(success), times that weight, to
-        the cost of the noise-free steps.
+        the cost of the noise-free steps. ``collision_points`` (a cloud, or one per cloud, in
+        the same frame): what the selection checks the open hand against instead of the
+        object's points, e.g. a scene cloud from more cameras that also sees the side facing
+        away from this view; the model is still conditioned on ``points`` alone.
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)
@@ -162,6 +165,17 @@ class GraspGenerator:
             raise ValueError(f"num: the number of grasps must be a positive integer, got {num!r}")
         clouds = [validate_point_cloud(c, "point cloud" if single else f"point cloud {i}",
                                        min_points=MIN_POINTS) for i, c in enumerate(clouds)]
+        collision_clouds = None
+        if collision_points is not None:
+            given = [collision_points] if single else list(collision_points)
+            if len(given) != len(clouds):
+                raise ValueError(f"collision_points: one cloud per point cloud expected "
+                                 f"({len(clouds)}), got {len(given)}")
+            # a scene may be wider than one object: no size limit
+            collision_clouds = [validate_point_cloud(c, "collision points" if single else
+                                                     f"collision points {i}",
+                                                     max_extent=float("inf"))
+                                for i, c in enumerate(given)]
         if gropt and self.gripper_sdf is None:
             raise ValueError("gropt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
                              "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
@@ -169,7 +183,8 @@ class GraspGenerator:
             clouds, int(num), gripper_sdf=self.gripper_sdf if gropt else None,
             sampler=self.sampler, gropt=self.gropt, selection=self.selection,
             critic=self.critic if use_critic else None, seed=seed, progress=progress,
-            energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0)
+            energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0,
+            collision_clouds=collision_clouds)
         return (grasps[0], energies[0]) if single else (grasps, energies)
 
     def generate_from_depth(self, depth, intrinsics, mask=None, depth_scale: float = 1.0,

@@ -8,6 +8,8 @@
 Methods in one report: ours, ours+gropt (with --gropt), ours+critic and ours+gropt+critic (with
 --critic: the same samples ranked by the grasp critic, which picks the best of the oversampled
 candidates), the baseline (with --baseline-ckpt),
+ours+full-check (with --full-check: ours, its selection checking the object's full cloud
+instead of the one the model sees; on single views, what the unseen side costs),
 the oracle (with --oracle: the exact smoothed energy of the object's successful reference grasps
 through the same sampler, selection and GrOpt: what the sampler and simulator allow) and the
 object's labelled successes replayed, "label-replay" (with ACRONYM's FleX labels the ceiling
@@ -74,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baseline-ckpt", help="GraspEBM checkpoint of the VNN / SE(3)-DiF baseline")
     p.add_argument("--oracle", action="store_true",
                    help="also the oracle energy (and oracle+gropt with --gropt)")
+    p.add_argument("--full-check", action="store_true",
+                   help="also ours with the selection checking the object's full cloud (a "
+                        "diagnostic for single views: what the side the camera did not see costs)")
     p.add_argument("--no-reference", action="store_true", help="skip the label replay")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps per object and setting")
     p.add_argument("--limit", type=int, default=None, help="evaluate only the first N objects")
@@ -136,6 +141,10 @@ def build_methods(args):
             out.missing["ours+gropt+critic"] = "run without --gropt"
     else:
         out.missing["ours+critic"] = "no --critic given"
+    if args.full_check:
+        out.methods.append(ModelMethod("ours+full-check", ours, seed=args.seed, full_check=True))
+    else:
+        out.missing["ours+full-check"] = "run without --full-check"
     if args.baseline_ckpt:
         baseline = GraspGenerator.from_checkpoint(args.baseline_ckpt, device=args.device,
                                                   selection=selection)

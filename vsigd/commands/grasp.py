@@ -11,8 +11,12 @@ the candidates ranked by the grasp critic instead (``energies`` then hold minus 
 log-probability of success, and
 ``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
 simulator (and ``reason`` (N,), its verdict: success, slipped, ...), and ``config`` (the
-settings used, as JSON). ``--view grasps.html`` and ``--render grasps.png`` also draw them
-(``python -m vsigd view`` does the same for a written file).
+settings used, as JSON). ``--collision-cloud scene.ply`` (same frame as the object's points:
+with a depth image and --camera-pose the world's, else the camera's): the points the selection
+checks the open hand against instead of the object's, e.g. a scene cloud from more cameras that
+also sees the side this view misses; the model is conditioned on the object's points alone.
+``--view grasps.html`` and ``--render grasps.png`` also draw them (``python -m vsigd view``
+does the same for a written file).
 
 From a depth camera, instead of --pointcloud:
 
@@ -75,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     depth.add_argument("--no-table-filter", dest="table_filter", action="store_false",
                        help="keep grasps whose hand reaches below the table plane (by default "
                             "they are dropped and more are sampled in their place)")
+    p.add_argument("--collision-cloud", default=None, metavar="CLOUD",
+                   help="points the selection checks the open hand against instead of the "
+                        "object's (e.g. a scene cloud from more cameras; the frame the grasps "
+                        "are sampled in)")
     p.add_argument("--num", type=int, default=100, help="grasps to sample (default 100)")
     p.add_argument("--gropt", action="store_true",
                    help="refine with GrOpt (collision and pinch costs); needs --gripper-sdf")
@@ -168,9 +176,9 @@ def depth_inputs(args) -> dict:
             "camera_pose": pose, "crop": parse_crop(args.crop) if args.crop else None}
 
 
-def generate_from_depth(generator, inputs: dict, args):
-    """generator.generate_from_depth, its frame and table warnings printed as the command's
-    own."""
+def generate_from_depth(generator, inputs: dict, args, extra: dict | None = None):
+    """generator.generate_from_depth (``extra``: more of generate's keyword arguments), its
+    frame and table warnings printed as the command's own."""
     import warnings
 
     from vsigd.grasping import FrameWarning, TableWarning
@@ -180,7 +188,8 @@ def generate_from_depth(generator, inputs: dict, args):
         warnings.simplefilter("always", TableWarning)
         result = generator.generate_from_depth(**inputs, num=args.num, gropt=args.gropt,
                                                seed=args.seed, progress=args.progress,
-                                               table_clearance=args.table_filter)
+                                               table_clearance=args.table_filter,
+                                               **(extra or {}))
     for w in caught:
         if issubclass(w.category, FrameWarning | TableWarning):
             print(f"warning: {w.message}", file=sys.stderr)
@@ -232,15 +241,18 @@ def main(argv=None) -> int:
     try:
         inputs = depth_inputs(args) if args.depth else None
         points = load_point_cloud(args.pointcloud) if inputs is None else None
+        extra = ({"collision_points": load_point_cloud(args.collision_cloud)}
+                 if args.collision_cloud else {})
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
             selection=selection_override(args.oversample, args.max_oversample), critic=args.critic)
         if inputs is None:
             grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
-                                                  seed=args.seed, progress=args.progress)
+                                                  seed=args.seed, progress=args.progress,
+                                                  **extra)
             out = {"grasps": grasps, "energies": energies}
         else:
-            result = generate_from_depth(generator, inputs, args)
+            result = generate_from_depth(generator, inputs, args, extra)
             grasps, energies = result.grasps_camera, result.energies
             out = {"grasps": grasps, "energies": energies, "points": result.points_camera}
             if result.grasps_world is not None:
@@ -255,7 +267,7 @@ def main(argv=None) -> int:
         return 1
     config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num": args.num,
               "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
-              "seed": args.seed, "mesh": args.mesh,
+              "seed": args.seed, "mesh": args.mesh, "collision_cloud": args.collision_cloud,
               "sampler": dataclasses.asdict(generator.sampler),
               "gropt_config": dataclasses.asdict(generator.gropt),
               "selection": dataclasses.asdict(generator.selection)}

@@ -2,6 +2,10 @@
 
 - ``ModelMethod``: a trained GraspEBM (ours, or the VNN / SE(3)-DiF-style baseline), optionally
   with GrOpt (a trained GripperSDF).
+  With ``full_check``, its selection checks the open hand against the object's full cloud
+  instead of the cloud the model sees: on a single view, what the side the camera did not see
+  costs (a diagnostic; a robot gets the same with a scene cloud from more cameras,
+  ``collision_points`` of vsigd.grasping).
 - ``OracleMethod``: the exact sigma-smoothed energy of the object's successful reference grasps
   (vsigd.sampling.oracle) through the same sampler, selection and GrOpt as the model: what the
   sampler and the simulator allow, so the gap from it to ``ours`` is the network's.
@@ -27,16 +31,18 @@ class ModelMethod:
     uses_cloud = True
 
     def __init__(self, name: str, generator, gropt: bool = False, seed: int = 0,
-                 critic_guidance: float = 0.0):
+                 critic_guidance: float = 0.0, full_check: bool = False):
         """``generator``: a vsigd.grasping.GraspGenerator (with a gripper SDF for GrOpt; with
-        a critic, ``critic_guidance`` weighs its cost in the noise-free steps)."""
+        a critic, ``critic_guidance`` weighs its cost in the noise-free steps);
+        ``full_check``: the selection checks the object's full cloud."""
         self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
-        self.critic_guidance = critic_guidance
+        self.critic_guidance, self.full_check = critic_guidance, full_check
 
     def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
         start = time.perf_counter()
-        grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed,
-                                            critic_guidance=self.critic_guidance)
+        grasps, _ = self.generator.generate(
+            cloud, num, gropt=self.gropt, seed=self.seed, critic_guidance=self.critic_guidance,
+            collision_points=obj.cloud() if self.full_check else None)
         return Generated(grasps, time.perf_counter() - start)
 
 

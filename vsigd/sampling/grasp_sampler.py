@@ -31,7 +31,9 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                   selection: SelectionConfig | None = None, critic=None, seed: int = 0,
                   device="cpu", progress: bool = False,
                   critic_guidance: float = 0.0,
-                  initial: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  initial: np.ndarray | None = None,
+                  collision_clouds: list[np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """``num`` grasps for each of B clouds ((P_b, 3) metres, any frame).
 
     ``gripper_sdf`` (a GripperSDFNet) switches GrOpt on in the noise-free steps;
@@ -41,13 +43,23 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     predicted success, and with ``critic_guidance`` > 0 its -log P(success), times that
     weight, joins the cost the noise-free steps descend (beside GrOpt's). ``initial``
     (B, M, 4, 4) T_obj_grasp starts the sampler from given grasps instead of the prior (with
-    ``steps_per_level=0``: a refinement).
+    ``steps_per_level=0``: a refinement). ``collision_clouds`` (B clouds, each cloud's frame)
+    are what the selection checks instead of ``clouds``: points seen beyond those the model is
+    given (a scene cloud from more cameras, the object's other side), which veto the grasps
+    that would start in them.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection).
     """
     selection = selection or SelectionConfig()
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
+    if collision_clouds is None:
+        checked = clouds
+    elif len(collision_clouds) != len(clouds):
+        raise ValueError(f"collision_clouds: expected one cloud per object ({len(clouds)}), "
+                         f"got {len(collision_clouds)}")
+    else:
+        checked = [np.asarray(c, dtype=np.float64) for c in collision_clouds]
     if initial is not None:
         initial = np.array(initial, dtype=np.float64)
         if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
@@ -66,7 +78,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                 np.take_along_axis(score, order, axis=1))
     candidates = [[t] for t in T]
     scores = [[e] for e in score]
-    ok = [feasible(c, t, selection) for c, t in zip(clouds, T, strict=True)]
+    ok = [feasible(c, t, selection) for c, t in zip(checked, T, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num``
     drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
@@ -80,7 +92,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
         for b, t, e in zip(short, T_more, score_more, strict=True):
             candidates[b].append(t)
             scores[b].append(e)
-            ok[b] = np.concatenate([ok[b], feasible(clouds[b], t, selection)])
+            ok[b] = np.concatenate([ok[b], feasible(checked[b], t, selection)])
         drawn += count
     picked = [rank(np.concatenate(t), np.concatenate(e), o, num)
               for t, e, o in zip(candidates, scores, ok, strict=True)]

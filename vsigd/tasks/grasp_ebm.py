@@ -165,14 +165,17 @@ class GraspEBMTask(BaseTask):
                       sampler: LangevinConfig | None = None, gropt: GrOptConfig | None = None,
                       selection: SelectionConfig | None = None, critic=None, seed: int = 0,
                       progress: bool = False, energy_model=None,
-                      critic_guidance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                      critic_guidance: float = 0.0,
+                      collision_clouds: list[np.ndarray] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame),
         with the EMA weights when kept, through vsigd.sampling.grasp_sampler.
 
         ``gripper_sdf`` (e.g. a trained GripperSDFNet) switches GrOpt on in the noise-free
         steps; ``selection`` samples more and keeps the ones the cloud does not rule out;
         ``critic`` ranks them (and guides the noise-free steps with ``critic_guidance`` > 0);
-        ``energy_model`` replaces this task's energy (the oracle).
+        ``energy_model`` replaces this task's energy (the oracle); ``collision_clouds``: what
+        the selection checks instead of the clouds (vsigd.sampling.grasp_sampler).
         Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
         scores (B, num)), each object's grasps best first (feasible ones first).
         """
@@ -183,6 +186,7 @@ class GraspEBMTask(BaseTask):
             return sample_grasps(energy_model, clouds, num,
                                  sampler or self.sampler, self.translation_scale, gripper_sdf,
                                  gropt or self.gropt, selection or self.selection, critic,
-                                 seed, self.device, progress, critic_guidance)
+                                 seed, self.device, progress, critic_guidance,
+                                 collision_clouds=collision_clouds)
         finally:
             self.train(was_training)
