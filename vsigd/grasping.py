@@ -168,10 +168,8 @@ class GraspGenerator:
         collision_clouds = None
         if collision_points is not None:
             given = [collision_points] if single else list(collision_points)
-            if len(given) != len(clouds):
-                raise ValueError(f"collision_points: one cloud per point cloud expected "
-                                 f"({len(clouds)}), got {len(given)}")
-            # a scene may be wider than one object: no size limit
+            # one per cloud (the sampler checks the count); no size limit: a scene may be wider
+            # than one object
             collision_clouds = [validate_point_cloud(c, "collision points" if single else
                                                      f"collision points {i}",
                                                      max_extent=float("inf"))
