@@ -84,6 +84,10 @@ model:
       # refill: an object with fewer feasible candidates than grasps asked for samples more,
       # up to 8x (twice the time, on such objects only; the others cost nothing more)
       max_oversample: 8
+      # with a critic: it orders the better half of the candidates by energy, the rest follow
+      # by energy (over all of them it falls behind the energy's order at 8 candidates per
+      # grasp; docs/results.md, "The critic within the energy's better half")
+      critic_gate: 0.5
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's

@@ -174,7 +174,7 @@ def test_grasp_command_ranks_by_the_critic(tiny_grasp_ebm_ckpt, tiny_grasp_criti
     out = tmp_path / "grasps.npz"
     assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--pointcloud", str(cloud_file),
                  "--critic", str(tiny_grasp_critic_ckpt), "--num", "10", "--oversample", "1",
-                 "--out", str(out)]) == 0
+                 "--critic-gate", "1", "--out", str(out)]) == 0  # the critic orders all
     with np.load(out) as data:
         grasps, scores, prob = data["grasps"], data["energies"], data["success_prob"]
         config = json.loads(str(data["config"]))
@@ -214,6 +214,23 @@ def test_near_misses_move_the_pinch_centre_a_few_mm():
     nearest = np.linalg.norm(pinch[:, None] - (T[:, :3, :3] @ gripper.PINCH_CENTRE
                                                + T[:, :3, 3])[None], axis=-1).min(axis=1)
     assert 0.005 - 1e-9 <= nearest.min() and nearest.max() <= 0.025 + 1e-9
+
+
+def test_label_grasps_labels_the_generators_raw_candidates_on_each_cloud(
+        tiny_dataset, tiny_grasp_ebm_ckpt, tmp_path):
+    from vsigd.data.critic_data import EXTRA_KINDS
+
+    out = tmp_path / "extra.h5"
+    assert main(["label-grasps", "--data", str(tiny_dataset), "--split", "train",
+                 "--per-object", "8", "--generator", str(tiny_grasp_ebm_ckpt),
+                 "--generator-fraction", "0.75", "--limit", "1", "--out", str(out),
+                 "--no-progress"]) == 0
+    labels, settings = read_extra_labels(out)
+    entry = next(iter(labels.values()))
+    kinds = [EXTRA_KINDS[k] for k in entry["kind"]]
+    assert kinds.count("generator") == 6 and kinds.count("near_miss") == 2
+    assert settings["generator_candidates"] == "raw, clouds 1024/128/view"
+    assert np.isfinite(entry["transforms"]).all()
 
 
 def test_label_grasps_resumes_and_the_data_mix_the_labels_in(tiny_dataset, tmp_path, capsys):

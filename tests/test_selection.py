@@ -8,7 +8,7 @@ import torch
 import trimesh
 
 from vsigd.geometry import gripper
-from vsigd.sampling.selection import SelectionConfig, feasible, rank
+from vsigd.sampling.selection import SelectionConfig, feasible, ranked_order, ranking_key
 
 
 def pose(offset):
@@ -39,10 +39,21 @@ def test_rank_puts_feasible_grasps_first_then_orders_by_energy(cube_cloud):
     grasps = np.stack([pose([0.3, 0, 0]), pose([0, 0, 0]), pose([0, 0.005, 0]),
                        pose([0, 0, -0.06])])
     energy = np.array([-5.0, 2.0, 1.0, -9.0])  # the infeasible ones have the lowest energies
-    chosen, e, ok = rank(grasps, energy, feasible(cube_cloud, grasps, SelectionConfig()), 3)
-    assert e.tolist() == [1.0, 2.0, -9.0]
-    assert ok.tolist() == [True, True, False]
-    np.testing.assert_allclose(chosen[0], grasps[2])
+    ok = feasible(cube_cloud, grasps, SelectionConfig())
+    order = ranked_order(energy, ok, 3)
+    assert energy[order].tolist() == [1.0, 2.0, -9.0]
+    assert ok[order].tolist() == [True, True, False]
+    assert order[0] == 2
+
+
+def test_the_critic_orders_the_better_half_by_energy():
+    energy = np.array([5.0, 0.0, 1.0, 4.0, 2.0, 3.0])
+    cost = np.array([0.0, 0.9, 0.1, 0.2, 0.5, 0.3])  # the critic's favourite, 0, is energy's worst
+    order = np.argsort(ranking_key(energy, cost, 0.5, 2))
+    assert order.tolist() == [2, 4, 1, 5, 3, 0]  # 1, 2, 4 by the critic; then by energy
+    assert np.argsort(ranking_key(energy, cost, 1.0, 2))[0] == 0  # the critic orders all
+    assert np.argsort(ranking_key(energy, cost, 0.2, 4)).tolist()[:4] == [2, 5, 4, 1]  # >= num
+    np.testing.assert_array_equal(ranking_key(energy, None, 0.5, 2), energy)  # no critic
 
 
 def test_bad_settings_are_named():
@@ -50,6 +61,8 @@ def test_bad_settings_are_named():
         SelectionConfig(oversample=0)
     with pytest.raises(ValueError, match="min_points_between"):
         SelectionConfig(min_points_between=-1)
+    with pytest.raises(ValueError, match="critic_gate"):
+        SelectionConfig(critic_gate=0.0)
 
 
 class _CountingFlat:

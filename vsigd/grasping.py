@@ -37,7 +37,8 @@ place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts the
 (B, num, 4, 4) grasps and (B, num) energies.
 
 With a grasp critic (vsigd.tasks.grasp_critic), the candidates are ranked by its predicted
-success instead, and the scores are minus its log-probability:
+success instead (within the better half by energy: ``selection={"critic_gate": 1.0}`` lets it
+order them all), and the scores are minus its log-probability:
 
     generator = GraspGenerator.from_checkpoint("runs/grasp_ebm/checkpoints/last.ckpt",
                                                critic="runs/grasp_critic/checkpoints/last.ckpt")

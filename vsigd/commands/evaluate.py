@@ -70,6 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gropt", action="store_true", help="also ours + GrOpt (needs --gripper-sdf)")
     p.add_argument("--gripper-sdf", help="GripperSDF checkpoint for GrOpt")
     p.add_argument("--critic", help="GraspCritic checkpoint: also ours (+gropt) ranked by it")
+    p.add_argument("--critic-gate", type=float, default=None, metavar="F",
+                   help="with --critic: it orders the best F of the candidates by energy, "
+                        "the rest follow by energy (default: the selection's, 0.5; 1: the "
+                        "critic orders them all)")
     p.add_argument("--critic-guidance", type=float, default=0.0, metavar="W",
                    help="with --critic: its -log P(success) x W also joins the noise-free steps' "
                         "cost in the critic rows (default 0: ranking only)")
@@ -115,7 +119,8 @@ def build_methods(args):
     from vsigd.grasping import GraspGenerator
 
     out = MethodSet()
-    selection = selection_override(args.oversample, args.max_oversample)
+    selection = selection_override(args.oversample, args.max_oversample,
+                                   args.critic_gate)
     ours = GraspGenerator.from_checkpoint(args.ckpt, gripper_sdf=args.gripper_sdf,
                                           device=args.device, selection=selection,
                                           sampler=args.sampler)

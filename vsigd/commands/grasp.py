@@ -7,8 +7,8 @@
 Writes ``grasps`` (N, 4, 4) T_obj_grasp in the cloud's frame (metres), ``energies`` (N,) (the
 scores they are ranked by: the final energies, + GrOpt's cost with ``--gropt``; under selection
 the grasps the cloud does not rule out first, each group lowest score first), with ``--critic``
-the candidates ranked by the grasp critic instead (``energies`` then hold minus its
-log-probability of success, and
+the candidates ranked by the grasp critic instead (within the better half by energy,
+``--critic-gate``; ``energies`` then hold minus the critic's log-probability of success, and
 ``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
 simulator (and ``reason`` (N,), its verdict: success, slipped, ...), and ``config`` (the
 settings used, as JSON). ``--collision-cloud scene.ply`` (same frame as the object's points:
@@ -90,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--critic", default=None,
                    help="a GraspCritic checkpoint (stage grasp_critic): rank the candidates by "
                         "its predicted success")
+    p.add_argument("--critic-gate", type=float, default=None, metavar="F",
+                   help="with --critic: it orders the best F of the candidates by energy, "
+                        "the rest follow by energy (default: the selection's, 0.5; 1: the "
+                        "critic orders them all)")
     p.add_argument("--mesh", default=None,
                    help="the object's mesh (metres, the cloud's frame; with --depth the camera's, "
                         "or the world's with --camera-pose): simulate every grasp")
@@ -118,13 +122,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def selection_override(oversample, max_oversample=None):
+def selection_override(oversample, max_oversample=None, critic_gate=None):
     """The selection settings given on the command line, over the checkpoint's (None: none)."""
     given = {k: v for k, v in (("oversample", oversample), ("max_oversample", max_oversample))
              if v is not None}
     for key, value in given.items():
         if value < 1:
             raise ValueError(f"--{key.replace('_', '-')} must be a positive integer, got {value}")
+    if critic_gate is not None:
+        if not 0 < critic_gate <= 1:
+            raise ValueError(f"--critic-gate must be in (0, 1] (1: the critic orders all the "
+                             f"candidates), got {critic_gate}")
+        given["critic_gate"] = critic_gate
     return given or None
 
 
@@ -245,7 +254,9 @@ def main(argv=None) -> int:
                  if args.collision_cloud else {})
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            selection=selection_override(args.oversample, args.max_oversample), critic=args.critic)
+            selection=selection_override(args.oversample, args.max_oversample,
+                                         args.critic_gate),
+            critic=args.critic)
         if inputs is None:
             grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
                                                   seed=args.seed, progress=args.progress,

@@ -6,11 +6,12 @@
 
 For each object of the split, ``--per-object`` candidates: near misses of its successful grasps
 (moved 5-25 mm and up to 10 deg, vsigd.data.critic_data.near_misses) and, with ``--generator``,
-that GraspEBM's own samples for the object's cloud (``--generator-fraction`` of them): the
-failures a critic must learn to rank below the model's good grasps. Each is labelled by the
-grasp simulator (vsigd.sim.GraspSimulator, the evaluation's). The file is rewritten atomically
-after every object, so a killed run loses at most the object in flight, and a rerun with the
-same settings skips the objects already labelled. Train the critic with
+that GraspEBM's own candidates (``--generator-fraction`` of them), drawn as the critic will see
+them: before any selection, a third each for the object's 1024 and 128 points and one rendered
+view: the failures a critic must learn to rank below the model's good grasps. Each is labelled
+by the grasp simulator (vsigd.sim.GraspSimulator, the evaluation's). The file is rewritten
+atomically after every object, so a killed run loses at most the object in flight, and a rerun
+with the same settings skips the objects already labelled. Train the critic with
 ``data.init_args.extra_labels=<file>`` (configs/grasp_critic.yaml).
 """
 
@@ -22,9 +23,22 @@ from pathlib import Path
 
 import numpy as np
 
-# The generator sees the stored fixed 1024-point subset: the cloud size the evaluation uses by
-# default, so its samples are the ones the critic will rank.
-GENERATOR_POINTS = 1024
+# The clouds the generator's candidates are drawn for, in turn: the evaluation's 1024 and 128
+# points and a single rendered view, so the critic learns the mistakes it will rank on each.
+GENERATOR_CLOUDS = ("1024", "128", "view")
+
+
+def generator_clouds(obj, index: int) -> list[np.ndarray]:
+    """The object's clouds of GENERATOR_CLOUDS (a view chosen by ``index``; the full cloud
+    where a stored sparse subset is missing)."""
+    clouds = []
+    for kind in GENERATOR_CLOUDS:
+        if kind == "view" and len(obj.partial_points):
+            clouds.append(obj.cloud(view=index % len(obj.partial_points)))
+        elif kind != "view":
+            clouds.append(obj.cloud(num_points=int(kind)) if int(kind) in obj.sparse
+                          else obj.full_points)
+    return clouds
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,6 +77,8 @@ def settings_of(args, manifest: dict) -> dict:
     return {"data_fingerprint": manifest.get("fingerprint"), "per_object": args.per_object,
             "generator": str(Path(args.generator).resolve()) if args.generator else None,
             "generator_fraction": args.generator_fraction if args.generator else 0.0,
+            "generator_candidates": f"raw, clouds {'/'.join(GENERATOR_CLOUDS)}"
+            if args.generator else None,
             "seed": args.seed}
 
 
@@ -80,10 +96,12 @@ def candidates(obj, index: int, args, generator) -> tuple[np.ndarray, np.ndarray
         parts.append(near_misses(successes, args.per_object - n_gen, rng))
         kinds.append(np.full(len(parts[-1]), EXTRA_KINDS.index("near_miss")))
     if n_gen:
-        cloud = (obj.cloud(num_points=GENERATOR_POINTS) if GENERATOR_POINTS in obj.sparse
-                 else obj.full_points)
-        grasps, _ = generator.generate(cloud, n_gen, seed=args.seed + index)
-        parts.append(grasps)
+        clouds = generator_clouds(obj, index)
+        shares = np.diff(np.round(np.linspace(0, n_gen, len(clouds) + 1)).astype(int))
+        for k, (cloud, count) in enumerate(zip(clouds, shares, strict=True)):
+            if count:
+                grasps, _ = generator.generate(cloud, int(count), seed=args.seed + index + k)
+                parts.append(grasps)
         kinds.append(np.full(n_gen, EXTRA_KINDS.index("generator")))
     if not parts:
         return np.zeros((0, 4, 4)), np.zeros(0, np.uint8)
@@ -117,7 +135,9 @@ def main(argv=None) -> int:
         if args.generator:
             from vsigd.grasping import GraspGenerator
 
-            generator = GraspGenerator.from_checkpoint(args.generator)
+            # the raw candidates, as the critic sees them: no selection by the cloud
+            generator = GraspGenerator.from_checkpoint(args.generator,
+                                                       selection={"oversample": 1})
         from vsigd.sim import GraspSimulator
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -19,7 +19,7 @@ import torch
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import SelectionConfig, feasible, rank
+from vsigd.sampling.selection import SelectionConfig, feasible, ranked_order, ranking_key
 
 # each refill round's seed is the last one's plus this: its prior draw and Langevin noise are new
 _REFILL_SEED_STEP = 7919
@@ -49,7 +49,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     that would start in them.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
-    object's grasps best first (feasible first with selection).
+    object's grasps best first (feasible first with selection; with a critic, by the critic
+    within the energy's best ``selection.critic_gate``).
     """
     selection = selection or SelectionConfig()
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
@@ -71,40 +72,49 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
                            progress, critic_guidance, start)
 
-    T, score = draw(range(len(clouds)), num * selection.oversample, seed, initial)
-    if selection.oversample == 1:  # no selection
-        order = np.argsort(score, axis=1, kind="stable")[:, :num]
-        return (np.take_along_axis(T, order[..., None, None], axis=1),
-                np.take_along_axis(score, order, axis=1))
+    T, energy, cost = draw(range(len(clouds)), num * selection.oversample, seed, initial)
     candidates = [[t] for t in T]
-    scores = [[e] for e in score]
-    ok = [feasible(c, t, selection) for c, t in zip(checked, T, strict=True)]
+    energies = [[e] for e in energy]
+    costs = [[c] for c in cost] if cost is not None else None
+    if selection.oversample == 1:  # no selection: all feasible
+        ok = [np.ones(t.shape[0], bool) for t in T]
+    else:
+        ok = [feasible(c, t, selection) for c, t in zip(checked, T, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num``
     drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
-    while initial is None and drawn < limit:
+    while initial is None and selection.oversample > 1 and drawn < limit:
         short = [b for b, o in enumerate(ok) if o.sum() < num]
         if not short:
             break
         count = min(drawn, limit - drawn)
         round_seed += _REFILL_SEED_STEP
-        T_more, score_more = draw(short, count, round_seed)
-        for b, t, e in zip(short, T_more, score_more, strict=True):
-            candidates[b].append(t)
-            scores[b].append(e)
-            ok[b] = np.concatenate([ok[b], feasible(checked[b], t, selection)])
+        T_more, energy_more, cost_more = draw(short, count, round_seed)
+        for k, b in enumerate(short):
+            candidates[b].append(T_more[k])
+            energies[b].append(energy_more[k])
+            if costs is not None:
+                costs[b].append(cost_more[k])
+            ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection)])
         drawn += count
-    picked = [rank(np.concatenate(t), np.concatenate(e), o, num)
-              for t, e, o in zip(candidates, scores, ok, strict=True)]
-    return np.stack([p[0] for p in picked]), np.stack([p[1] for p in picked])
+    grasps, scores = [], []
+    for b in range(len(clouds)):
+        e = np.concatenate(energies[b])
+        c = np.concatenate(costs[b]) if costs is not None else None
+        order = ranked_order(ranking_key(e, c, selection.critic_gate, num), ok[b], num)
+        grasps.append(np.concatenate(candidates[b])[order])
+        scores.append((e if c is None else c)[order])
+    return np.stack(grasps), np.stack(scores)
 
 
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
                 translation_scale: float, gripper_sdf, gropt: GrOptConfig | None, critic,
                 seed: int, device, progress: bool, critic_guidance: float,
-                initial: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, count, 4, 4), scores
-    (B, count)); ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps each)."""
+                initial: np.ndarray | None = None):
+    """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, count, 4, 4), final
+    energies (B, count) (+ GrOpt's cost), the critic's -log P(success) (B, count) or None
+    without a critic); ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps
+    each)."""
     rng = np.random.default_rng(seed)
     generator = torch.Generator().manual_seed(seed)
     norms = [Normalization.fit(c) for c in clouds]
@@ -136,6 +146,5 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
     score = score.double().cpu().numpy()
     for b, n in enumerate(norms):
         T[b, :, :3, 3] += n.center
-    if critic is not None:
-        score = -critic.log_prob(clouds, T)
-    return T, score
+    cost = -critic.log_prob(clouds, T) if critic is not None else None
+    return T, score, cost

@@ -7,7 +7,10 @@ observed point cloud (metres, the cloud's frame):
   the hand would start in collision with what is seen) and at least ``min_points_between`` in
   the closing region (there is something to close on);
 - ranked: the feasible candidates by energy (lowest first), then the infeasible ones by energy,
-  so exactly the number asked for always comes back;
+  so exactly the number asked for always comes back; with a grasp critic, the critic orders
+  the best ``critic_gate`` fraction of the candidates by energy and the rest follow in energy
+  order (``ranking_key``): over all of them the critic falls behind the energy's own order as
+  the candidates grow (it rates some of a few objects' poorest candidates highly);
 - refilled: with ``max_oversample`` above ``oversample``, an object with fewer feasible
   candidates than grasps asked for draws as many candidates again (doubling them), until it
   has enough or ``max_oversample`` x the grasps asked for (vsigd.sampling.grasp_sampler). The
@@ -36,6 +39,10 @@ class SelectionConfig:
     max_points_in_hand: int = 0  # cloud points tolerated inside the open hand
     min_points_between: int = 1  # cloud points needed between the fingers
     max_oversample: int | None = None  # refill up to this many per grasp (None: no refill)
+    # with a critic: the fraction of the candidates, best by energy, that it orders (1: all).
+    # The better half, chosen on the ACRONYM validation split (docs/results.md, "The critic
+    # within the energy's better half")
+    critic_gate: float = 0.5
 
     def __post_init__(self):
         if isinstance(self.oversample, bool) or self.oversample < 1:
@@ -48,6 +55,9 @@ class SelectionConfig:
         for name in ("max_points_in_hand", "min_points_between"):
             if getattr(self, name) < 0:
                 raise ValueError(f"selection: {name} must be >= 0, got {getattr(self, name)}")
+        if not 0 < self.critic_gate <= 1:
+            raise ValueError(f"selection: critic_gate must be in (0, 1] (the fraction of the "
+                             f"candidates the critic orders), got {self.critic_gate!r}")
 
     @property
     def refill_limit(self) -> int:
@@ -65,9 +75,23 @@ def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig
     return ok
 
 
-def rank(T_obj_grasp: np.ndarray, energy: np.ndarray, ok: np.ndarray, num: int):
-    """The ``num`` best of M candidates (M, 4, 4) with energies (M,) and feasibility ``ok``
-    (M,) (``feasible``): (grasps, energies, feasible mask), feasible ones first, each group by
-    energy."""
-    order = np.lexsort((energy, ~ok))[:num]
-    return T_obj_grasp[order], energy[order], ok[order]
+def ranked_order(key: np.ndarray, ok: np.ndarray, num: int) -> np.ndarray:
+    """Indices of the ``num`` best of M candidates by ``key`` (M,), lowest first, with the
+    feasible ones (``ok``, (M,)) before the others."""
+    return np.lexsort((key, ~ok))[:num]
+
+
+def ranking_key(energy: np.ndarray, critic_cost: np.ndarray | None, critic_gate: float,
+                num: int) -> np.ndarray:
+    """What one object's M candidates are ranked by (lowest first): the energy (M,) alone, or
+    with a critic's -log P(success) (M,) a rank: the best ``critic_gate`` x M by energy (at
+    least ``num``) in the critic's order, then the others in the energy's."""
+    if critic_cost is None:
+        return energy
+    by_energy = np.argsort(energy, kind="stable")
+    gated = by_energy[:max(num, int(round(critic_gate * len(energy))))]
+    rest = by_energy[len(gated):]
+    key = np.empty(len(energy))
+    key[gated[np.argsort(critic_cost[gated], kind="stable")]] = np.arange(len(gated))
+    key[rest] = len(gated) + np.arange(len(rest))
+    return key
