@@ -55,6 +55,7 @@ def sample_and_simulate(args) -> dict:
     from vsigd.grasping import GraspGenerator
     from vsigd.sampling.selection import SelectionConfig, feasible
     from vsigd.sim import GraspSimulator
+    from vsigd.utils.files import atomic_path
 
     cache = Path(args.out) / "candidates.npz"
     done = dict(np.load(cache, allow_pickle=True))["objects"].item() if cache.exists() else {}
@@ -76,9 +77,8 @@ def sample_and_simulate(args) -> dict:
                                                                                 T[None])[0]),
                            "feasible": feasible(cloud, T, SelectionConfig()),
                            "success": np.asarray(result.success, bool)}
-        tmp = cache.with_name(".candidates.tmp.npz")
-        np.savez(tmp, objects=np.array(done, dtype=object))
-        tmp.replace(cache)  # atomic: a killed run keeps the objects finished before
+        with atomic_path(cache, suffix=".npz") as tmp:  # a killed run keeps finished objects
+            np.savez(tmp, objects=np.array(done, dtype=object))
     reader.close()
     return done
 
@@ -126,8 +126,10 @@ def main(argv=None) -> int:
     print("rule".ljust(12) + "".join(label.rjust(14) for label in labels))
     for name, cols in result.items():
         print(name.ljust(12) + "".join(f"{cols[label]:14.3f}" for label in labels))
+    from vsigd.utils.files import write_text_atomic
+
     summary = {"table": result, "objects": len(done), "command": " ".join(sys.argv)}
-    (Path(args.out) / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text_atomic(Path(args.out) / "summary.json", json.dumps(summary, indent=2))
     return 0
 
 

@@ -23,21 +23,19 @@ from pathlib import Path
 
 import numpy as np
 
-# The clouds the generator's candidates are drawn for, in turn: the evaluation's 1024 and 128
-# points and a single rendered view, so the critic learns the mistakes it will rank on each.
-GENERATOR_CLOUDS = ("1024", "128", "view")
+# The clouds the generator's candidates are drawn for, a share each: the evaluation's 1024 and
+# 128 points and a single rendered view, so the critic learns the mistakes it will rank on each.
+GENERATOR_POINTS = (1024, 128)
+GENERATOR_CLOUDS = "/".join(map(str, GENERATOR_POINTS)) + "/view"
 
 
 def generator_clouds(obj, index: int) -> list[np.ndarray]:
-    """The object's clouds of GENERATOR_CLOUDS (a view chosen by ``index``; the full cloud
-    where a stored sparse subset is missing)."""
-    clouds = []
-    for kind in GENERATOR_CLOUDS:
-        if kind == "view" and len(obj.partial_points):
-            clouds.append(obj.cloud(view=index % len(obj.partial_points)))
-        elif kind != "view":
-            clouds.append(obj.cloud(num_points=int(kind)) if int(kind) in obj.sparse
-                          else obj.full_points)
+    """The object's clouds of GENERATOR_POINTS (the full cloud where a stored sparse subset is
+    missing) and one of its views, chosen by ``index`` (where it has views)."""
+    clouds = [obj.cloud(num_points=n) if n in obj.sparse else obj.full_points
+              for n in GENERATOR_POINTS]
+    if len(obj.partial_points):
+        clouds.append(obj.cloud(view=index % len(obj.partial_points)))
     return clouds
 
 
@@ -77,7 +75,7 @@ def settings_of(args, manifest: dict) -> dict:
     return {"data_fingerprint": manifest.get("fingerprint"), "per_object": args.per_object,
             "generator": str(Path(args.generator).resolve()) if args.generator else None,
             "generator_fraction": args.generator_fraction if args.generator else 0.0,
-            "generator_candidates": f"raw, clouds {'/'.join(GENERATOR_CLOUDS)}"
+            "generator_candidates": f"raw, clouds {GENERATOR_CLOUDS}"
             if args.generator else None,
             "seed": args.seed}
 

@@ -83,7 +83,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num``
     drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
-    while initial is None and selection.oversample > 1 and drawn < limit:
+    while initial is None and drawn < limit:
         short = [b for b, o in enumerate(ok) if o.sum() < num]
         if not short:
             break
