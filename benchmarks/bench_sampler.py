@@ -8,7 +8,9 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
 
 Timing depends on the networks' sizes and the schedule, not on their weights: without --ckpt the
 networks of configs/grasp_ebm.yaml, configs/shape_vae.yaml and configs/gripper_sdf.yaml are built
-untrained. The object is a 1024-point cloud of a 10 cm mug-like cylinder. Each figure is the
+untrained. The object is a 1024-point cloud of a 10 cm mug-like cylinder; with --view, the half
+of it a camera 0.5 m away sees, sampled with that camera's centre as the viewpoint (the
+selection's mirror check of the far side, and the refills it calls for). Each figure is the
 median of --repeats runs after one warm-up run; the process uses torch's thread count (printed).
 """
 
@@ -55,12 +57,18 @@ def cylinder_cloud(n: int = 1024, radius: float = 0.04, height: float = 0.1, see
     return np.stack([radius * np.cos(theta), radius * np.sin(theta), z], 1)
 
 
-def time_generate(generator, cloud, num: int, gropt: bool, repeats: int) -> float:
-    generator.generate(cloud, num=num, gropt=gropt)  # warm-up: lazy init, allocator
+def seen_half(cloud: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """The points of the upright cylinder ``cloud`` whose side faces ``camera``."""
+    return cloud[np.einsum("ij,ij->i", cloud[:, :2], camera[:2] - cloud[:, :2]) > 0]
+
+
+def time_generate(generator, cloud, num: int, gropt: bool, repeats: int,
+                  viewpoint=None) -> float:
+    generator.generate(cloud, num=num, gropt=gropt, viewpoint=viewpoint)  # warm-up
     times = []
     for r in range(repeats):
         start = time.perf_counter()
-        generator.generate(cloud, num=num, gropt=gropt, seed=r)
+        generator.generate(cloud, num=num, gropt=gropt, seed=r, viewpoint=viewpoint)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -76,6 +84,11 @@ def main(argv=None):
                    help="candidates per grasp kept (default: the config's or checkpoint's); "
                         "--oversample 8 times the refill's worst case, an object whose "
                         "candidates are all short of feasible")
+    p.add_argument("--max-oversample", type=int, default=None,
+                   help="with --oversample: refill up to this many per grasp (default: none)")
+    p.add_argument("--view", action="store_true",
+                   help="a single view of the cylinder, timed with its camera as the "
+                        "viewpoint (the mirror check) and without")
     args = p.parse_args(argv)
     from vsigd.grasping import GraspGenerator
 
@@ -86,7 +99,7 @@ def main(argv=None):
         generator = default_generator()
     if args.oversample:
         generator.selection = dataclasses.replace(generator.selection, oversample=args.oversample,
-                                                  max_oversample=None)
+                                                  max_oversample=args.max_oversample)
     s = generator.sampler
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
@@ -94,15 +107,21 @@ def main(argv=None):
           f"{generator.selection.oversample} candidates per grasp "
           f"(refilled up to {generator.selection.refill_limit} where short)"
           + (", ranked by the critic" if getattr(generator, "critic", None) else ""))
-    cloud = cylinder_cloud()
-    print(f"{'grasps':>7} {'GrOpt':>6} {'seconds':>8} {'ms/gradient':>12}")
+    cloud, viewpoint = cylinder_cloud(), None
+    if args.view:
+        viewpoint = np.array([0.5, 0.0, 0.05])
+        cloud = seen_half(cloud, viewpoint)
+        print(f"a single view: {len(cloud)} points, viewpoint {viewpoint.tolist()}")
+    print(f"{'grasps':>7} {'GrOpt':>6} {'mirror':>7} {'seconds':>8} {'ms/gradient':>12}")
     for num in args.nums:
         for gropt in (False, True):
             if gropt and generator.gripper_sdf is None:
                 continue
-            t = time_generate(generator, cloud, num, gropt, args.repeats)
-            print(f"{num:>7} {'on' if gropt else 'off':>6} {t:>8.2f} "
-                  f"{1000 * t / s.evaluations:>12.1f}")
+            for point in ([viewpoint, None] if args.view else [None]):
+                t = time_generate(generator, cloud, num, gropt, args.repeats, point)
+                print(f"{num:>7} {'on' if gropt else 'off':>6} "
+                      f"{'on' if point is not None else 'off':>7} {t:>8.2f} "
+                      f"{1000 * t / s.evaluations:>12.1f}")
 
 
 if __name__ == "__main__":

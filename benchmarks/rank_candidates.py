@@ -69,13 +69,15 @@ def sample_and_simulate(args) -> dict:
             continue
         obj = read_object(reader.group(shard, object_id), object_id)
         cloud = obj.cloud(view=0) if args.setting == "view" else obj.cloud(int(args.setting))
+        # a view's camera centre: the selection's mirror check of its far side, as in evaluate
+        viewpoint = obj.camera_poses[0][:3, 3] if args.setting == "view" else None
         T, energy = generator.generate(cloud, args.candidates, use_critic=False, seed=0)
         result = simulator.evaluate(obj.mesh, T, mass=obj.mass, friction=obj.friction,
                                     workers=args.workers)
         done[object_id] = {"energy": energy,
                            "critic_cost": -np.asarray(generator.critic.log_prob([cloud],
                                                                                 T[None])[0]),
-                           "feasible": feasible(cloud, T, SelectionConfig()),
+                           "feasible": feasible(cloud, T, SelectionConfig(), viewpoint),
                            "success": np.asarray(result.success, bool)}
         with atomic_path(cache, suffix=".npz") as tmp:  # a killed run keeps finished objects
             np.savez(tmp, objects=np.array(done, dtype=object))

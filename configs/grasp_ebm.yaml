@@ -88,6 +88,12 @@ model:
       # by energy (over all of them it falls behind the energy's order at 8 candidates per
       # grasp; docs/results.md, "The critic within the energy's better half")
       critic_gate: 0.5
+      # a single view (a viewpoint given): its far side guessed by mirroring the seen points;
+      # grasps holding more than 1% of the guess in the open hand are dropped (null: no
+      # check). Chosen on the ACRONYM validation split's views (docs/results.md, "The far
+      # side of a single view")
+      mirror_tolerance: 0.01
+      mirror_quantile: 0.95
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's
@@ -95,6 +101,7 @@ model:
       num_points: 512
       nearest: 64
       near_margin: 0.01
+      far_side: true  # a single view's costs also see its mirrored far side (selection above)
 data:
   class_path: vsigd.data.grasp_data.GraspDataModule
   init_args:

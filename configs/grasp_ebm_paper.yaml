@@ -70,6 +70,7 @@ model:
       oversample: 2  # doubles the sampling time (100 grasps: ~1.5-2 s on 2 cores, in budget)
       max_points_in_hand: 0
       min_points_between: 1
+      mirror_tolerance: null  # no guess of a view's far side: the paper's selection sees the cloud only
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's
@@ -77,6 +78,7 @@ model:
       num_points: 512
       nearest: 64
       near_margin: 0.01
+      far_side: false  # the paper's GrOpt sees the cloud only
 data:
   class_path: vsigd.data.grasp_data.GraspDataModule
   init_args:

@@ -118,6 +118,12 @@ def test_bad_arguments_are_named(tiny_grasp_ebm_ckpt, tiny_dataset, tmp_path, ca
     assert "sigma_mim" in capsys.readouterr().err
     assert cli.main(base + ["--sim-set", "time_stp=0.004"]) == 1  # so is a simulator typo
     assert "time_step" in capsys.readouterr().err
+    assert cli.main(base + ["--gropt-settings", "far_sid=false"]) == 1  # a GrOpt typo too
+    assert "far_sid" in capsys.readouterr().err
+    assert cli.main(base + ["--num-points", "none"]) == 1  # no views either: nothing to do
+    assert "leaves nothing to evaluate" in capsys.readouterr().err
+    assert cli.main(base + ["--num-points", "none", "--partial", "--dry-run"]) == 0
+    assert "at partial view 0, partial view 1," in capsys.readouterr().out  # the views alone
     assert not (tmp_path / "r").exists()
 
 
@@ -145,3 +151,16 @@ def test_validation_callback_logs_sr_and_emd_and_a_picture(tiny_grasp_ebm_ckpt, 
     assert np.isfinite(metrics["val/emd_self"]) and metrics["val/emd_self"] >= 0
     previews = list((tmp_path / "previews").glob("grasps_epoch*.png"))
     assert len(previews) == 1 and matplotlib.image.imread(previews[0]).ndim == 3
+
+
+def test_view_rows_give_the_selection_their_camera_centre():
+    from types import SimpleNamespace
+
+    from vsigd.evaluation.runner import CloudSetting
+
+    poses = np.tile(np.eye(4), (2, 1, 1))
+    poses[1, :3, 3] = [0.5, -0.2, 0.3]
+    obj = SimpleNamespace(camera_poses=poses)
+    np.testing.assert_array_equal(CloudSetting("partial", 1).viewpoint(obj), [0.5, -0.2, 0.3])
+    assert CloudSetting("points", 1024).viewpoint(obj) is None  # a full cloud has no far side
+    assert CloudSetting("partial", 1).viewpoint(SimpleNamespace(camera_poses=None)) is None

@@ -82,6 +82,33 @@ def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp
     assert "collision points: 1 of 512 points are NaN" in capsys.readouterr().err
 
 
+def test_grasp_command_mirrors_the_far_side_of_a_view(tiny_grasp_ebm_ckpt, clouds, tmp_path):
+    """--viewpoint: the grasps the mirror check keeps come first, by the check the sampler
+    ran; --no-mirror returns the very grasps of a run without a viewpoint."""
+    from vsigd.sampling.selection import feasible
+
+    camera = clouds[0].mean(axis=0) + [0.0, 0.0, 0.5]
+    view = clouds[0][clouds[0][:, 2] > np.median(clouds[0][:, 2])]  # the half facing it
+    cloud_file = tmp_path / "view.npy"
+    np.save(cloud_file, view)
+    runs = {"plain": [], "mirror": ["--viewpoint", ",".join(map(str, camera))],
+            "off": ["--viewpoint", ",".join(map(str, camera)), "--no-mirror"]}
+    out = {}
+    for name, extra in runs.items():
+        assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, tmp_path / f"{name}.npz", "--num", "8",
+                      "--oversample", "4", *extra) == 0
+        with np.load(tmp_path / f"{name}.npz") as data:
+            out[name] = (data["grasps"], json.loads(str(data["config"])))
+    grasps, config = out["mirror"]
+    np.testing.assert_allclose(config["viewpoint"], camera)
+    assert config["selection"]["mirror_tolerance"] == 0.01
+    ok = feasible(view, grasps, GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt).selection,
+                  camera)
+    assert (np.diff(ok.astype(int)) <= 0).all()  # the kept ones first
+    np.testing.assert_array_equal(out["off"][0], out["plain"][0])
+    assert config["mirror"] and not out["off"][1]["mirror"]
+
+
 def test_generator_batches_objects_and_answers_in_the_cloud_frame(tiny_grasp_ebm_ckpt, clouds):
     generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, sampler={"num_levels": 2})
     assert generator.sampler.num_levels == 2
@@ -123,6 +150,8 @@ def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_v
          "positive integer"),
         (tiny_grasp_ebm_ckpt, good, ["--oversample", "4", "--max-oversample", "2"],
          "max_oversample must be an integer of at least oversample (4)"),
+        (tiny_grasp_ebm_ckpt, good, ["--viewpoint", "0,0,nan"], "viewpoint: expected the "
+         "camera centre as 3 finite numbers"),
     ]
     for ckpt, cloud, extra, message in cases:
         assert _grasp(ckpt, cloud, out, *extra) == 1, message

@@ -167,6 +167,41 @@ def test_gropt_collision_cost_is_zero_for_a_clear_grasp():
     assert costs["pinch"].item() < 1e-3
 
 
+class _Flat:
+    """A zero energy: the sampler's moves come from GrOpt's costs alone."""
+
+    def condition(self, clouds, norms, rng, device):
+        return lambda T, sigma: torch.zeros(T.shape[:2])
+
+
+def test_gropt_keeps_a_grasp_of_a_view_off_its_mirrored_far_side():
+    """A 6 cm cylinder lying along y, seen from +x: the view is its near half. From a centred
+    grasp across it, GrOpt on the seen points alone centres the pads on that half and drags the
+    -x finger into the half the camera missed; with the camera's centre its costs also see the
+    mirrored far side, and the grasp stays clear of the whole cylinder."""
+    import trimesh
+
+    from vsigd.geometry.hand_occupancy import points_inside_hand
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.selection import SelectionConfig
+
+    cylinder = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=64)
+    cylinder.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    points, faces = trimesh.sample.sample_surface(cylinder, 4000, seed=0)
+    camera = np.array([0.6, 0.0, 0.0])
+    seen = points[np.einsum("ij,ij->i", cylinder.face_normals[faces], camera - points) > 0]
+    T0 = np.eye(4)
+    T0[:3, 3] = -gripper.PINCH_CENTRE  # pads around the axis, approaching along +z
+    refine = dict(sampler=LangevinConfig(steps_per_level=0, final_steps=30), translation_scale=S,
+                  gripper_sdf=analytic_gripper_sdf, gropt=GrOptConfig(),
+                  selection=SelectionConfig(oversample=1), initial=T0[None, None])
+    blind, _ = sample_grasps(_Flat(), [seen], 1, **refine)
+    seeing, _ = sample_grasps(_Flat(), [seen], 1, viewpoints=[camera], **refine)
+    assert points_inside_hand(points, T0[None])[0] == 0
+    assert points_inside_hand(points, blind[0])[0] > 20  # the whole cylinder's points
+    assert points_inside_hand(points, seeing[0])[0] == 0
+
+
 def test_prior_places_the_pinch_centre_around_the_object():
     T = sample_prior(2, 4000, torch.tensor([0.05, 0.1]), torch.Generator().manual_seed(0))
     R = T[..., :3, :3]

@@ -8,6 +8,7 @@ import torch
 import trimesh
 
 from vsigd.geometry import gripper
+from vsigd.geometry.mirror_completion import mirror_far_side
 from vsigd.sampling.selection import SelectionConfig, feasible, ranked_order, ranking_key
 
 
@@ -33,6 +34,36 @@ def test_feasible_keeps_a_centred_grasp_and_rules_out_collisions_and_misses(cube
         pose([0.03, 0, 0]),  # shifted along the closing axis: a finger inside the cube
     ])
     assert feasible(cube_cloud, grasps, SelectionConfig()).tolist() == [True, False, False, False]
+
+
+def seen_from(mesh, camera, n=4000):
+    """Surface points of a convex ``mesh`` that face ``camera``: what one view of it sees."""
+    points, faces = trimesh.sample.sample_surface(mesh, n, seed=0)
+    return points[np.einsum("ij,ij->i", mesh.face_normals[faces], camera - points) > 0]
+
+
+def test_the_mirror_of_a_sphere_seen_from_above_is_its_lower_half():
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.03)
+    camera = np.array([0.0, 0.0, 2.0])
+    seen = seen_from(sphere, camera)
+    assert seen[:, 2].min() > -0.001  # the upper half only
+    far = mirror_far_side(seen, camera, depth_quantile=1.0)
+    np.testing.assert_allclose(np.linalg.norm(far, axis=1), 0.03, atol=5e-4)  # on the sphere
+    assert far[:, 2].max() < 0.001  # and below its middle
+    with pytest.raises(ValueError, match="camera centre"):
+        mirror_far_side(seen, seen.mean(axis=0))
+
+
+def test_a_viewpoint_drops_a_grasp_whose_finger_would_start_in_the_unseen_side():
+    cube = trimesh.creation.box(extents=[0.04] * 3)
+    camera = np.array([0.6, 0.3, 0.4])  # sees the +x, +y and +z faces
+    seen = seen_from(cube, camera)
+    # centred; shifted 3 cm along the closing axis: its -x finger inside the unseen half
+    grasps = np.stack([pose([0, 0, 0]), pose([0.03, 0, 0])])
+    assert feasible(seen, grasps, SelectionConfig()).tolist() == [True, True]
+    assert feasible(seen, grasps, SelectionConfig(), camera).tolist() == [True, False]
+    off = SelectionConfig(mirror_tolerance=None)
+    assert feasible(seen, grasps, off, camera).tolist() == [True, True]
 
 
 def test_rank_puts_feasible_grasps_first_then_orders_by_energy(cube_cloud):
@@ -63,6 +94,10 @@ def test_bad_settings_are_named():
         SelectionConfig(min_points_between=-1)
     with pytest.raises(ValueError, match="critic_gate"):
         SelectionConfig(critic_gate=0.0)
+    with pytest.raises(ValueError, match="mirror_tolerance"):
+        SelectionConfig(mirror_tolerance=2.0)
+    with pytest.raises(ValueError, match="mirror_quantile"):
+        SelectionConfig(mirror_quantile=-0.1)
 
 
 class _CountingFlat:

@@ -142,7 +142,7 @@ class GraspGenerator:
 
     def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
                  progress: bool = False, energy_model=None, use_critic: bool = True,
-                 critic_guidance: float = 0.0, collision_points=None):
+                 critic_guidance: float = 0.0, collision_points=None, viewpoint=None):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -157,6 +157,10 @@ class GraspGenerator:
         the same frame): what the selection checks the open hand against instead of the
         object's points, e.g. a scene cloud from more cameras that also sees the side facing
         away from this view; the model is still conditioned on ``points`` alone.
+        ``viewpoint`` (the camera centre (3,) in the cloud's frame, or one per cloud, None for
+        a cloud that is not a single view): the cloud is one camera's view, and the selection
+        also rejects grasps that would start in its mirrored far side (vsigd.sampling.selection;
+        ``collision_points``, which see that side, replace the guess).
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)
@@ -175,6 +179,13 @@ class GraspGenerator:
                                                      f"collision points {i}",
                                                      max_extent=float("inf"))
                                 for i, c in enumerate(given)]
+        viewpoints = None
+        if viewpoint is not None:
+            given = [viewpoint] if single else list(viewpoint)
+            if len(given) != len(clouds):
+                raise ValueError(f"viewpoint: expected one per cloud ({len(clouds)}), got "
+                                 f"{len(given)}")
+            viewpoints = [None if v is None else _viewpoint(v) for v in given]
         if gropt and self.gripper_sdf is None:
             raise ValueError("gropt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
                              "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
@@ -183,7 +194,7 @@ class GraspGenerator:
             sampler=self.sampler, gropt=self.gropt, selection=self.selection,
             critic=self.critic if use_critic else None, seed=seed, progress=progress,
             energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0,
-            collision_clouds=collision_clouds)
+            collision_clouds=collision_clouds, viewpoints=viewpoints)
         return (grasps[0], energies[0]) if single else (grasps, energies)
 
     def generate_from_depth(self, depth, intrinsics, mask=None, depth_scale: float = 1.0,
@@ -201,7 +212,8 @@ class GraspGenerator:
         hand reaches below the table (where one is known: the fitted plane, else with a pose the
         level plane under the object) and sample more in their place, with a TableWarning when
         fewer than ``num`` remain. ``generate_kwargs`` go to ``generate`` (``seed`` also seeds
-        the plane fit).
+        the plane fit); its ``viewpoint`` defaults to the camera's centre, so the selection
+        checks the view's mirrored far side.
         """
         from vsigd.data.camera import camera_pose_matrix, depth_to_points
         from vsigd.data.segmentation import level_plane_under, object_points
@@ -225,6 +237,8 @@ class GraspGenerator:
                           "was trained for", FrameWarning, stacklevel=2)
         # with a pose, sampled in the world's frame; else in the camera's
         T_cloud_camera = np.eye(4) if pose is None else pose
+        # one camera's view: the selection mirrors its far side from the camera's centre
+        generate_kwargs.setdefault("viewpoint", T_cloud_camera[:3, 3])
         grasps, energies, dropped = self._generate_clear(
             transform_points(T_cloud_camera, points), num, invert(T_cloud_camera),
             plane if table_clearance else None, generate_kwargs)
@@ -266,3 +280,12 @@ def _override(config, changes: dict | None, name: str):
     if unknown:
         raise ValueError(f"{name}: unknown setting(s) {unknown}; settings are {sorted(known)}")
     return dataclasses.replace(config, **changes)
+
+
+def _viewpoint(value) -> np.ndarray:
+    """A camera centre (3,) in metres, or a ValueError that says what was wrong."""
+    v = np.asarray(value, dtype=np.float64)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise ValueError(f"viewpoint: expected the camera centre as 3 finite numbers (metres, "
+                         f"the cloud's frame), got {np.asarray(value).tolist()!r}")
+    return v

@@ -27,6 +27,8 @@ from pathlib import Path
 
 
 def _int_list(text: str) -> list[int]:
+    if text.strip().lower() == "none":  # --num-points none: the views alone
+        return []
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -38,16 +40,21 @@ def _int_list(text: str) -> list[int]:
 
 
 def _settings(text: str) -> dict:
-    """``a=1,b=0.5`` -> {"a": 1, "b": 0.5} (numbers as int or float)."""
+    """``a=1,b=0.5,c=false`` -> {"a": 1, "b": 0.5, "c": False} (numbers as int or float,
+    true / false as booleans)."""
     out = {}
     for item in filter(None, (t.strip() for t in text.split(","))):
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise argparse.ArgumentTypeError(f"expected KEY=VALUE pairs, got {item!r}")
+        if value.lower() in ("true", "false"):
+            out[key] = value.lower() == "true"
+            continue
         try:
             out[key] = int(value) if value.lstrip("-").isdigit() else float(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{key}: expected a number, got {value!r}") from None
+            raise argparse.ArgumentTypeError(f"{key}: expected a number or true/false, got "
+                                             f"{value!r}") from None
     return out
 
 
@@ -59,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test", choices=("train", "val", "test"))
     p.add_argument("--out", required=True, help="report folder")
     p.add_argument("--num-points", type=_int_list, default=[1024],
-                   help="cloud sizes (stored fixed subsets), e.g. 128,256,512,1024,2048")
+                   help="cloud sizes (stored fixed subsets), e.g. 128,256,512,1024,2048; "
+                        "none with --partial: the single views alone")
     p.add_argument("--partial", action="store_true", help="also single-view partial clouds")
     p.add_argument("--partial-views", type=int, default=2,
                    help="views per object with --partial (default 2)")
@@ -83,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full-check", action="store_true",
                    help="also ours with the selection checking the object's full cloud (a "
                         "diagnostic for single views: what the side the camera did not see costs)")
+    p.add_argument("--no-mirror", dest="mirror", action="store_false",
+                   help="views: guess no far side (the methods get no camera centre, so the "
+                        "selection and GrOpt see the view's points alone)")
     p.add_argument("--no-reference", action="store_true", help="skip the label replay")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps per object and setting")
     p.add_argument("--limit", type=int, default=None, help="evaluate only the first N objects")
@@ -99,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sampler settings over the checkpoint's, e.g. "
                         "sigma_min=0.01,final_steps=20 "
                         "(vsigd.sampling.langevin.LangevinConfig)")
+    p.add_argument("--gropt-settings", type=_settings, default=None, metavar="KEY=VALUE,...",
+                   help="GrOpt settings over the checkpoint's, e.g. gamma_pinch=0 or "
+                        "far_side=false (vsigd.sampling.gropt.GrOptConfig)")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
@@ -123,7 +137,7 @@ def build_methods(args):
                                    args.critic_gate)
     ours = GraspGenerator.from_checkpoint(args.ckpt, gripper_sdf=args.gripper_sdf,
                                           device=args.device, selection=selection,
-                                          sampler=args.sampler)
+                                          sampler=args.sampler, gropt=args.gropt_settings)
     out.methods.append(ModelMethod("ours", ours, seed=args.seed))
     if args.gropt:
         out.methods.append(ModelMethod("ours+gropt", ours, gropt=True, seed=args.seed))
@@ -180,6 +194,9 @@ def check_args(args):
                          f"got {args.noise}")
     if args.noise > 0 and not args.partial:
         raise ValueError("--noise applies to single views: add --partial")
+    if not args.num_points and not args.partial:
+        raise ValueError("--num-points none leaves nothing to evaluate: add --partial (the "
+                         "single views) or give cloud sizes")
     for flag in ("ckpt", "gripper_sdf", "baseline_ckpt", "critic"):
         path = getattr(args, flag)
         if path and not Path(path).is_file():
@@ -220,7 +237,8 @@ def main(argv=None) -> int:
     rows, panels = evaluate_objects(args.data, args.split, methods.methods, settings,
                                     args.num_grasps, GraspSimulator(simulator_config),
                                     args.workers, args.limit,
-                                    render_objects=args.render_objects, seed=args.seed)
+                                    render_objects=args.render_objects, seed=args.seed,
+                                    far_side=args.mirror)
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start
     config["simulator"] = simulator_config.to_dict()

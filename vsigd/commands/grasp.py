@@ -15,6 +15,10 @@ settings used, as JSON). ``--collision-cloud scene.ply`` (same frame as the obje
 with a depth image and --camera-pose the world's, else the camera's): the points the selection
 checks the open hand against instead of the object's, e.g. a scene cloud from more cameras that
 also sees the side this view misses; the model is conditioned on the object's points alone.
+``--viewpoint X,Y,Z`` (the camera centre of a single-view cloud, in its frame; a depth image
+gives its own): the selection also drops grasps that would start in the view's mirrored far
+side, and GrOpt's collision cost sees it (vsigd.sampling.selection; ``--no-mirror`` guesses no
+far side).
 ``--view grasps.html`` and ``--render grasps.png`` also draw them (``python -m vsigd view``
 does the same for a written file).
 
@@ -83,6 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="points the selection checks the open hand against instead of the "
                         "object's (e.g. a scene cloud from more cameras; the frame the grasps "
                         "are sampled in)")
+    p.add_argument("--viewpoint", type=_viewpoint_arg, default=None, metavar="X,Y,Z",
+                   help="with --pointcloud: the cloud is one camera's view from this centre "
+                        "(metres, the cloud's frame); the selection also rejects grasps that "
+                        "would start in its mirrored far side (a depth image gets it from the "
+                        "camera)")
+    p.add_argument("--no-mirror", dest="mirror", action="store_false",
+                   help="guess no far side of the view: the selection and GrOpt see the "
+                        "points alone (as without --viewpoint; for --depth too)")
     p.add_argument("--num", type=int, default=100, help="grasps to sample (default 100)")
     p.add_argument("--gropt", action="store_true",
                    help="refine with GrOpt (collision and pinch costs); needs --gripper-sdf")
@@ -120,6 +132,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="torch CPU threads (default: torch's choice, one per core)")
     p.add_argument("--progress", action="store_true", help="show the sampler's progress bar")
     return p
+
+
+def _viewpoint_arg(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three numbers, metres), got {text!r}")
+    return values
 
 
 def selection_override(oversample, max_oversample=None, critic_gate=None):
@@ -169,6 +191,9 @@ def input_error(args) -> str | None:
     given += [] if args.table_filter else ["--no-table-filter"]
     if args.pointcloud and given:
         return f"{', '.join(given)} apply to --depth only; a --pointcloud is used as it is"
+    if args.depth and args.viewpoint is not None:
+        return ("--viewpoint applies to --pointcloud only: a depth image's viewpoint is its "
+                "camera's centre, taken from --camera-pose")
     return None
 
 
@@ -252,6 +277,10 @@ def main(argv=None) -> int:
         points = load_point_cloud(args.pointcloud) if inputs is None else None
         extra = ({"collision_points": load_point_cloud(args.collision_cloud)}
                  if args.collision_cloud else {})
+        if not args.mirror:  # no camera centre: nothing is mirrored
+            extra["viewpoint"] = None
+        elif args.viewpoint is not None:
+            extra["viewpoint"] = args.viewpoint
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
             selection=selection_override(args.oversample, args.max_oversample,
@@ -279,6 +308,8 @@ def main(argv=None) -> int:
     config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num": args.num,
               "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
               "seed": args.seed, "mesh": args.mesh, "collision_cloud": args.collision_cloud,
+              "viewpoint": None if args.viewpoint is None else list(args.viewpoint),
+              "mirror": args.mirror,
               "sampler": dataclasses.asdict(generator.sampler),
               "gropt_config": dataclasses.asdict(generator.gropt),
               "selection": dataclasses.asdict(generator.selection)}

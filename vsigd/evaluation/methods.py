@@ -38,11 +38,13 @@ class ModelMethod:
         self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
         self.critic_guidance, self.full_check = critic_guidance, full_check
 
-    def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
+    def generate(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
+        """``viewpoint``: the camera centre when ``cloud`` is a single view (its far side is
+        then mirrored for the selection)."""
         start = time.perf_counter()
         grasps, _ = self.generator.generate(
             cloud, num, gropt=self.gropt, seed=self.seed, critic_guidance=self.critic_guidance,
-            collision_points=obj.cloud() if self.full_check else None)
+            collision_points=obj.cloud() if self.full_check else None, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
 
@@ -54,13 +56,13 @@ class OracleMethod:
         gripper SDF) the oracle borrows; its network is not used."""
         self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
 
-    def generate(self, obj, cloud: np.ndarray, num: int) -> Generated:
+    def generate(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
         from vsigd.sampling.oracle import OracleEnergy
 
         start = time.perf_counter()
         oracle = OracleEnergy([obj.successful_grasps], self.generator.task.translation_scale)
         grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed,
-                                            energy_model=oracle)
+                                            energy_model=oracle, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
 
@@ -73,7 +75,7 @@ class ReferenceMethod:
     def __init__(self, seed: int = 0):
         self.seed = seed
 
-    def generate(self, obj, cloud, num: int) -> Generated:
+    def generate(self, obj, cloud, num: int, viewpoint=None) -> Generated:
         start = time.perf_counter()
         ref = obj.successful_grasps
         rng = np.random.default_rng(self.seed)

@@ -55,6 +55,13 @@ class CloudSetting:
         return noisy_view(obj.cloud(view=self.value), obj.camera_poses[self.value], K, shape,
                           DepthNoise(), rng, self.noise)
 
+    def viewpoint(self, obj) -> np.ndarray | None:
+        """The camera centre of a view, in the object's frame (None for the other clouds, and
+        for shards without camera poses): the selection mirrors the view's far side from it."""
+        if self.kind != "partial" or obj.camera_poses is None:
+            return None
+        return obj.camera_poses[self.value][:3, 3]
+
 
 REFERENCE_SETTING = CloudSetting("reference", 0)
 
@@ -68,11 +75,13 @@ def plan_settings(num_points: list[int], partial_views: int,
 def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], num_grasps: int,
                      simulator, workers: int = 1, limit: int | None = None,
                      emd_episodes_count: int = 10, progress: bool = True,
-                     render_objects: int = 0, seed: int = 0) -> tuple[list[dict], dict]:
+                     render_objects: int = 0, seed: int = 0,
+                     far_side: bool = True) -> tuple[list[dict], dict]:
     """Rows, one per (object, method, setting): SR, EMD, EMD self, seconds, failure reasons;
     and, for the first ``render_objects`` objects, {method: [grasp panels]} at the first
     setting (for vsigd.plots.grasps; each also holds the cloud the method saw, None for the
-    label replay, and the simulator's reasons)."""
+    label replay, and the simulator's reasons). ``far_side``: the views' camera centres go to
+    the methods, whose selection and GrOpt then mirror each view's far side."""
     manifest = load_manifest(root)
     objects = split_objects(manifest, split)[:limit]
     if not objects:
@@ -89,7 +98,9 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
             for setting in (settings if method.uses_cloud else [REFERENCE_SETTING]):
                 cloud = setting.cloud(obj, camera, seed) if method.uses_cloud else None
                 clouds.append(cloud)
-                jobs.append((method, setting, method.generate(obj, cloud, num_grasps)))
+                viewpoint = setting.viewpoint(obj) if far_side else None
+                jobs.append((method, setting, method.generate(obj, cloud, num_grasps,
+                                                              viewpoint)))
         counts = [len(gen.grasps) for _, _, gen in jobs]
         if sum(counts):
             result = simulator.evaluate(obj.mesh, np.concatenate([g.grasps for *_, g in jobs

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vsigd.geometry.mirror_completion import mirror_far_side
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
@@ -32,7 +33,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                   device="cpu", progress: bool = False,
                   critic_guidance: float = 0.0,
                   initial: np.ndarray | None = None,
-                  collision_clouds: list[np.ndarray] | None = None
+                  collision_clouds: list[np.ndarray] | None = None,
+                  viewpoints: list[np.ndarray | None] | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """``num`` grasps for each of B clouds ((P_b, 3) metres, any frame).
 
@@ -46,7 +48,9 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     ``steps_per_level=0``: a refinement). ``collision_clouds`` (B clouds, each cloud's frame)
     are what the selection checks instead of ``clouds``: points seen beyond those the model is
     given (a scene cloud from more cameras, the object's other side), which veto the grasps
-    that would start in them.
+    that would start in them. ``viewpoints`` (B camera centres, each cloud's frame, None for
+    a cloud that is not a single view) add the selection's mirror check of the side each view
+    missed (vsigd.sampling.selection); collision clouds, which see more, replace it.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
@@ -61,16 +65,28 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                          f"got {len(collision_clouds)}")
     else:
         checked = [np.asarray(c, dtype=np.float64) for c in collision_clouds]
+    if viewpoints is None or collision_clouds is not None:
+        viewpoints = [None] * len(clouds)
+    elif len(viewpoints) != len(clouds):
+        raise ValueError(f"viewpoints: expected one per cloud ({len(clouds)}), got "
+                         f"{len(viewpoints)}")
     if initial is not None:
         initial = np.array(initial, dtype=np.float64)
         if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
             raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
                              f"got {initial.shape}")
 
+    gropt_clouds = clouds
+    if gripper_sdf is not None and gropt is not None and gropt.far_side:
+        gropt_clouds = [c if v is None else
+                        np.concatenate([c, mirror_far_side(c, v, selection.mirror_quantile)])
+                        for c, v in zip(clouds, viewpoints, strict=True)]
+
     def draw(indices, count, round_seed, start=None):
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
-                           progress, critic_guidance, start)
+                           progress, critic_guidance, start,
+                           [gropt_clouds[i] for i in indices])
 
     T, energy, cost = draw(range(len(clouds)), num * selection.oversample, seed, initial)
     candidates = [[t] for t in T]
@@ -79,7 +95,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     if selection.oversample == 1:  # no selection: all feasible
         ok = [np.ones(t.shape[0], bool) for t in T]
     else:
-        ok = [feasible(c, t, selection) for c, t in zip(checked, T, strict=True)]
+        ok = [feasible(c, t, selection, v) for c, t, v in zip(checked, T, viewpoints,
+                                                               strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num``
     drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
@@ -95,7 +112,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
             energies[b].append(energy_more[k])
             if costs is not None:
                 costs[b].append(cost_more[k])
-            ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection)])
+            ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection,
+                                                    viewpoints[b])])
         drawn += count
     grasps, scores = [], []
     for b in range(len(clouds)):
@@ -110,12 +128,13 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
                 translation_scale: float, gripper_sdf, gropt: GrOptConfig | None, critic,
                 seed: int, device, progress: bool, critic_guidance: float,
-                initial: np.ndarray | None = None):
+                initial: np.ndarray | None = None, gropt_clouds: list[np.ndarray] | None = None):
     """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, count, 4, 4), final
     energies (B, count) (+ GrOpt's cost), the critic's -log P(success) (B, count) or None
     without a critic); ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps
-    each)."""
+    each); ``gropt_clouds``: the points GrOpt's costs see (default: the clouds)."""
     rng = np.random.default_rng(seed)
+    gropt_clouds = clouds if gropt_clouds is None else gropt_clouds
     generator = torch.Generator().manual_seed(seed)
     norms = [Normalization.fit(c) for c in clouds]
     energy_fn = energy_model.condition(clouds, norms, rng, device)
@@ -134,7 +153,7 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
         gropt = gropt or GrOptConfig()
         points_ctr = np.stack([c[rng.choice(len(c), gropt.num_points, replace=len(c) <
                                             gropt.num_points)] - n.center
-                               for c, n in zip(clouds, norms, strict=True)])
+                               for c, n in zip(gropt_clouds, norms, strict=True)])
         points_ctr = torch.as_tensor(points_ctr, dtype=torch.float32, device=device)
         gropt_cost = GrOpt(gripper_sdf, gropt, translation_scale).to(device)
         costs.append(lambda T: gropt_cost(T, points_ctr))

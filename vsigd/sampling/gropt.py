@@ -36,6 +36,11 @@ class GrOptConfig:
     num_points: int = 512  # object points kept (a random subset of the cloud)
     nearest: int = 64  # per grasp, points nearest the hand's box that get an SDF query
     near_margin: float = 0.01  # m the closing region is grown by for the pinch box
+    # with a viewpoint (a single view): the costs also see the view's mirrored far side
+    # (vsigd.geometry.mirror_completion, at the selection's mirror_quantile). On the ACRONYM
+    # validation views ours + GrOpt 0.657 -> 0.683, + critic 0.683 either way (docs/results.md,
+    # "The far side of a single view")
+    far_side: bool = True
 
     def __post_init__(self):
         for name in ("beta", "gamma_collision", "gamma_pinch", "near_margin"):

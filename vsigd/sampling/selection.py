@@ -17,8 +17,12 @@ observed point cloud (metres, the cloud's frame):
   model's typical objects pass the first round and cost nothing more; one whose grasps mostly
   start in collision with what is seen gets more draws instead of its infeasible ones.
 
-A single view sees only the near side: points the camera missed cannot veto a grasp, so the
-check is a filter of what is observed, not a collision test of the whole object. The geometry
+A single view sees only the near side: points the camera missed cannot veto a grasp. Given the
+camera's position (``viewpoint``), the check also guesses the far side by mirroring the seen
+points (vsigd.geometry.mirror_completion) and rejects the grasps whose open hand holds more than
+``mirror_tolerance`` of those guessed points: a tolerance, not a veto, since the guess is only
+as good as the object's symmetry. Without a viewpoint the check is a filter of what is
+observed, not a collision test of the whole object. The geometry
 is the hand's voxel occupancy (vsigd.geometry.hand_occupancy) and the closing-region box of
 vsigd.geometry.gripper, the same rules the data pipeline labels with.
 """
@@ -31,6 +35,7 @@ import numpy as np
 
 from vsigd.geometry import gripper
 from vsigd.geometry.hand_occupancy import points_inside_hand
+from vsigd.geometry.mirror_completion import mirror_far_side
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,13 @@ class SelectionConfig:
     # The better half, chosen on the ACRONYM validation split (docs/results.md, "The critic
     # within the energy's better half")
     critic_gate: float = 0.5
+    # with a viewpoint (a single view): the fraction of the mirrored far side tolerated inside
+    # the open hand (None: no mirror check), and the depth quantile of the mirror plane. Chosen
+    # on the ACRONYM validation split's views, where a fifth of the grasps started in the
+    # unseen side (docs/results.md, "The far side of a single view"): 1% (about 10 of a
+    # view's 1024 points) at the 0.95 quantile; 0.97 and 2% measured within a point of it
+    mirror_tolerance: float | None = 0.01
+    mirror_quantile: float = 0.95
 
     def __post_init__(self):
         if isinstance(self.oversample, bool) or self.oversample < 1:
@@ -58,6 +70,13 @@ class SelectionConfig:
         if not 0 < self.critic_gate <= 1:
             raise ValueError(f"selection: critic_gate must be in (0, 1] (the fraction of the "
                              f"candidates the critic orders), got {self.critic_gate!r}")
+        if self.mirror_tolerance is not None and not 0 <= self.mirror_tolerance <= 1:
+            raise ValueError(f"selection: mirror_tolerance must be in [0, 1] (the fraction of "
+                             f"the mirrored far side tolerated in the hand) or null (no mirror "
+                             f"check), got {self.mirror_tolerance!r}")
+        if not 0 <= self.mirror_quantile <= 1:
+            raise ValueError(f"selection: mirror_quantile must be in [0, 1], got "
+                             f"{self.mirror_quantile!r}")
 
     @property
     def refill_limit(self) -> int:
@@ -65,13 +84,19 @@ class SelectionConfig:
         return self.oversample if self.max_oversample is None else self.max_oversample
 
 
-def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig) -> np.ndarray:
-    """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``."""
+def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig,
+             viewpoint: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``; with
+    ``viewpoint`` (the camera centre (3,) of a single-view cloud, in its frame) also the mirror
+    check of the far side."""
     cloud = np.asarray(cloud, dtype=np.float64)
     between = gripper.closing_region_counts(cloud, T_obj_grasp)
     ok = between >= config.min_points_between
     if ok.any():
         ok[ok] = points_inside_hand(cloud, T_obj_grasp[ok]) <= config.max_points_in_hand
+    if viewpoint is not None and config.mirror_tolerance is not None and ok.any():
+        far = mirror_far_side(cloud, viewpoint, config.mirror_quantile)
+        ok[ok] = points_inside_hand(far, T_obj_grasp[ok]) <= config.mirror_tolerance * len(far)
     return ok
 
 

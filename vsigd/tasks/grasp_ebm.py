@@ -166,7 +166,8 @@ class GraspEBMTask(BaseTask):
                       selection: SelectionConfig | None = None, critic=None, seed: int = 0,
                       progress: bool = False, energy_model=None,
                       critic_guidance: float = 0.0,
-                      collision_clouds: list[np.ndarray] | None = None
+                      collision_clouds: list[np.ndarray] | None = None,
+                      viewpoints: list[np.ndarray | None] | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame),
         with the EMA weights when kept, through vsigd.sampling.grasp_sampler.
@@ -175,7 +176,8 @@ class GraspEBMTask(BaseTask):
         steps; ``selection`` samples more and keeps the ones the cloud does not rule out;
         ``critic`` ranks them (and guides the noise-free steps with ``critic_guidance`` > 0);
         ``energy_model`` replaces this task's energy (the oracle); ``collision_clouds``: what
-        the selection checks instead of the clouds (vsigd.sampling.grasp_sampler).
+        the selection checks instead of the clouds; ``viewpoints``: the camera centres of
+        single-view clouds, for the mirror check of their far side (vsigd.sampling.grasp_sampler).
         Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
         scores (B, num)), each object's grasps best first (feasible ones first).
         """
@@ -187,6 +189,6 @@ class GraspEBMTask(BaseTask):
                                  sampler or self.sampler, self.translation_scale, gripper_sdf,
                                  gropt or self.gropt, selection or self.selection, critic,
                                  seed, self.device, progress, critic_guidance,
-                                 collision_clouds=collision_clouds)
+                                 collision_clouds=collision_clouds, viewpoints=viewpoints)
         finally:
             self.train(was_training)
