@@ -15,7 +15,8 @@ sampler uses), feasible ones first (selection.feasible against the cloud), and r
 are those the sampler would draw for that count (one batch, seed 0), so the all-candidates rows
 equal `evaluate --oversample 8 --max-oversample 8` on the same objects. Each object's
 candidates and verdicts go to ``--out``/candidates.npz as they finish (a rerun resumes);
-summary.json holds the table.
+summary.json holds the table. ``--mirror-grid`` (views) redoes the selection's mirror check of the
+far side (vsigd.sampling.selection) at a grid of its settings on the same candidates.
 """
 
 from __future__ import annotations
@@ -24,11 +25,16 @@ import argparse
 import json
 import sys
 import zlib
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 GATES = (0.25, 0.375, 0.5, 0.625, 0.75)
+# --mirror-grid: the mirror plane's depth quantiles and the tolerances (fractions of the cloud's
+# points; None: no mirror check) tried on a view's candidates
+MIRROR_QUANTILES = (0.9, 0.93, 0.95, 0.97, 0.99, 1.0)
+MIRROR_TOLERANCES = (0.0, 0.005, 0.01, 0.02, 0.04)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--candidates", type=int, default=400, help="raw candidates per object")
     p.add_argument("--workers", type=int, default=2, help="simulator processes")
     p.add_argument("--out", required=True, help="folder for candidates.npz and summary.json")
+    p.add_argument("--mirror-grid", action="store_true",
+                   help="with --setting view: also the energy's and the gated critic's SR with "
+                        "the selection's mirror check at each quantile and tolerance of a grid")
     return p
 
 
@@ -58,7 +67,19 @@ def sample_and_simulate(args) -> dict:
     from vsigd.utils.files import atomic_path
 
     cache = Path(args.out) / "candidates.npz"
-    done = dict(np.load(cache, allow_pickle=True))["objects"].item() if cache.exists() else {}
+    # what the cached verdicts depend on: a cache made otherwise is started afresh
+    key = json.dumps({"ckpt": args.ckpt, "critic": args.critic, "data": args.data,
+                      "split": args.split, "setting": args.setting,
+                      "candidates": args.candidates, "selection": asdict(SelectionConfig())},
+                     sort_keys=True)
+    done = {}
+    if cache.exists():
+        stored = dict(np.load(cache, allow_pickle=True))
+        if str(stored.get("key", "")) == key:
+            done = stored["objects"].item()
+        else:
+            print(f"{cache}: made with other settings (or before they were recorded); "
+                  "sampling afresh", file=sys.stderr)
     generator = GraspGenerator.from_checkpoint(args.ckpt, selection={"oversample": 1},
                                                critic=args.critic)
     simulator = GraspSimulator()
@@ -78,9 +99,11 @@ def sample_and_simulate(args) -> dict:
                            "critic_cost": -np.asarray(generator.critic.log_prob([cloud],
                                                                                 T[None])[0]),
                            "feasible": feasible(cloud, T, SelectionConfig(), viewpoint),
-                           "success": np.asarray(result.success, bool)}
+                           "success": np.asarray(result.success, bool),
+                           # for --mirror-grid: the selection's check redone at other settings
+                           "grasps": T, "cloud": cloud, "viewpoint": viewpoint}
         with atomic_path(cache, suffix=".npz") as tmp:  # a killed run keeps finished objects
-            np.savez(tmp, objects=np.array(done, dtype=object))
+            np.savez(tmp, objects=np.array(done, dtype=object), key=np.array(key))
     reader.close()
     return done
 
@@ -114,23 +137,56 @@ def table(done: dict, num: int, candidates: int) -> dict:
             for name, cols in sr.items()}
 
 
+def mirror_grid(done: dict, num: int, candidates: int) -> dict:
+    """{"no mirror" | "q Q, tolerance T": {rule: {pool label: SR}}} for the energy and the
+    critic over the best half, the candidates' feasibility redone at each setting."""
+    from vsigd.sampling.selection import SelectionConfig, feasible
+
+    settings = {"no mirror": SelectionConfig(mirror_tolerance=None)}
+    for q in MIRROR_QUANTILES:
+        for tolerance in MIRROR_TOLERANCES:
+            settings[f"q {q}, tolerance {tolerance}"] = SelectionConfig(
+                mirror_quantile=q, mirror_tolerance=tolerance)
+    out = {}
+    for name, config in settings.items():
+        redone = {k: {**o, "feasible": feasible(o["cloud"], o["grasps"], config, o["viewpoint"])}
+                  for k, o in done.items()}
+        result = table(redone, num, candidates)
+        out[name] = {rule: result[rule] for rule in ("energy", "gate 0.5")}
+    return out
+
+
+def print_table(result: dict, width: int = 12):
+    labels = list(next(iter(result.values())))
+    print("rule".ljust(width) + "".join(label.rjust(14) for label in labels))
+    for name, cols in result.items():
+        print(name.ljust(width) + "".join(f"{cols[label]:14.3f}" for label in labels))
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.candidates < 2 * args.num:
         print(f"error: --candidates must be at least twice --num ({2 * args.num})",
               file=sys.stderr)
         return 1
+    if args.mirror_grid and args.setting != "view":
+        print("error: --mirror-grid needs --setting view (a full cloud has no far side)",
+              file=sys.stderr)
+        return 1
     Path(args.out).mkdir(parents=True, exist_ok=True)
     done = sample_and_simulate(args)
     result = table(done, args.num, args.candidates)
-    labels = list(next(iter(result.values())))
     print(f"{args.split}, {args.setting}, {len(done)} objects, {args.num} grasps: SR")
-    print("rule".ljust(12) + "".join(label.rjust(14) for label in labels))
-    for name, cols in result.items():
-        print(name.ljust(12) + "".join(f"{cols[label]:14.3f}" for label in labels))
+    print_table(result)
+    summary = {"table": result, "objects": len(done), "command": " ".join(sys.argv)}
+    if args.mirror_grid:
+        grid = mirror_grid(done, args.num, args.candidates)
+        for rule in ("energy", "gate 0.5"):
+            print(f"\n{rule}, by the mirror check's setting")
+            print_table({name: cols[rule] for name, cols in grid.items()}, width=28)
+        summary["mirror_grid"] = grid
     from vsigd.utils.files import write_text_atomic
 
-    summary = {"table": result, "objects": len(done), "command": " ".join(sys.argv)}
     write_text_atomic(Path(args.out) / "summary.json", json.dumps(summary, indent=2))
     return 0
 

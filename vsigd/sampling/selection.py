@@ -51,8 +51,9 @@ class SelectionConfig:
     # with a viewpoint (a single view): the fraction of the mirrored far side tolerated inside
     # the open hand (None: no mirror check), and the depth quantile of the mirror plane. Chosen
     # on the ACRONYM validation split's views, where a fifth of the grasps started in the
-    # unseen side (docs/results.md, "The far side of a single view"): 1% (about 10 of a
-    # view's 1024 points) at the 0.95 quantile; 0.97 and 2% measured within a point of it
+    # unseen side: 1% (about 10 of a view's 1024 points) at the 0.95 quantile, in the middle
+    # of a plateau (0.93-0.97, 0.5-2%; benchmarks/rank_candidates.py --mirror-grid,
+    # docs/results.md "The far side of a single view")
     mirror_tolerance: float | None = 0.01
     mirror_quantile: float = 0.95
 
