@@ -159,8 +159,9 @@ class GraspGenerator:
         away from this view; the model is still conditioned on ``points`` alone.
         ``viewpoint`` (the camera centre (3,) in the cloud's frame, or one per cloud, None for
         a cloud that is not a single view): the cloud is one camera's view, and the selection
-        also rejects grasps that would start in its mirrored far side (vsigd.sampling.selection;
-        ``collision_points``, which see that side, replace the guess).
+        also rejects grasps that would start in its mirrored far side, which GrOpt's costs see
+        too (vsigd.sampling.selection; ``collision_points``, which see that side, replace the
+        guess).
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)

@@ -50,7 +50,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     given (a scene cloud from more cameras, the object's other side), which veto the grasps
     that would start in them. ``viewpoints`` (B camera centres, each cloud's frame, None for
     a cloud that is not a single view) add the selection's mirror check of the side each view
-    missed (vsigd.sampling.selection); collision clouds, which see more, replace it.
+    missed (vsigd.sampling.selection), and with GrOpt's ``far_side`` its costs see the mirrored
+    points too; collision clouds, which see more, replace the guess.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
@@ -77,7 +78,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                              f"got {initial.shape}")
 
     gropt_clouds = clouds
-    if gripper_sdf is not None and gropt is not None and gropt.far_side:
+    if gripper_sdf is not None and (gropt or GrOptConfig()).far_side:
         gropt_clouds = [c if v is None else
                         np.concatenate([c, mirror_far_side(c, v, selection.mirror_quantile)])
                         for c, v in zip(clouds, viewpoints, strict=True)]
