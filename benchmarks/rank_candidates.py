@@ -62,7 +62,7 @@ def sample_and_simulate(args) -> dict:
     from vsigd.data.objects import read_object
     from vsigd.data.shards import ShardReader, load_manifest, split_objects
     from vsigd.grasping import GraspGenerator
-    from vsigd.sampling.selection import SelectionConfig, feasible
+    from vsigd.sampling.selection import SelectionConfig, far_side, feasible
     from vsigd.sim import GraspSimulator
     from vsigd.utils.files import atomic_path
 
@@ -98,7 +98,8 @@ def sample_and_simulate(args) -> dict:
         done[object_id] = {"energy": energy,
                            "critic_cost": -np.asarray(generator.critic.log_prob([cloud],
                                                                                 T[None])[0]),
-                           "feasible": feasible(cloud, T, SelectionConfig(), viewpoint),
+                           "feasible": feasible(cloud, T, SelectionConfig(),
+                                                far_side(cloud, viewpoint, SelectionConfig())),
                            "success": np.asarray(result.success, bool),
                            # for --mirror-grid: the selection's check redone at other settings
                            "grasps": T, "cloud": cloud, "viewpoint": viewpoint}
@@ -140,7 +141,7 @@ def table(done: dict, num: int, candidates: int) -> dict:
 def mirror_grid(done: dict, num: int, candidates: int) -> dict:
     """{"no mirror" | "q Q, tolerance T": {rule: {pool label: SR}}} for the energy and the
     critic over the best half, the candidates' feasibility redone at each setting."""
-    from vsigd.sampling.selection import SelectionConfig, feasible
+    from vsigd.sampling.selection import SelectionConfig, far_side, feasible
 
     settings = {"no mirror": SelectionConfig(mirror_tolerance=None)}
     for q in MIRROR_QUANTILES:
@@ -149,7 +150,8 @@ def mirror_grid(done: dict, num: int, candidates: int) -> dict:
                 mirror_quantile=q, mirror_tolerance=tolerance)
     out = {}
     for name, config in settings.items():
-        redone = {k: {**o, "feasible": feasible(o["cloud"], o["grasps"], config, o["viewpoint"])}
+        redone = {k: {**o, "feasible": feasible(o["cloud"], o["grasps"], config,
+                                                far_side(o["cloud"], o["viewpoint"], config))}
                   for k, o in done.items()}
         result = table(redone, num, candidates)
         out[name] = {rule: result[rule] for rule in ("energy", "gate 0.5")}

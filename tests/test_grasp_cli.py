@@ -85,7 +85,7 @@ def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp
 def test_grasp_command_mirrors_the_far_side_of_a_view(tiny_grasp_ebm_ckpt, clouds, tmp_path):
     """--viewpoint: the grasps the mirror check keeps come first, by the check the sampler
     ran; --no-mirror returns the very grasps of a run without a viewpoint."""
-    from vsigd.sampling.selection import feasible
+    from vsigd.sampling.selection import far_side, feasible
 
     camera = clouds[0].mean(axis=0) + [0.0, 0.0, 0.5]
     view = clouds[0][clouds[0][:, 2] > np.median(clouds[0][:, 2])]  # the half facing it
@@ -102,8 +102,8 @@ def test_grasp_command_mirrors_the_far_side_of_a_view(tiny_grasp_ebm_ckpt, cloud
     grasps, config = out["mirror"]
     np.testing.assert_allclose(config["viewpoint"], camera)
     assert config["selection"]["mirror_tolerance"] == 0.01
-    ok = feasible(view, grasps, GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt).selection,
-                  camera)
+    selection = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt).selection
+    ok = feasible(view, grasps, selection, far_side(view, camera, selection))
     assert (np.diff(ok.astype(int)) <= 0).all()  # the kept ones first
     np.testing.assert_array_equal(out["off"][0], out["plain"][0])
     assert config["mirror"] and not out["off"][1]["mirror"]

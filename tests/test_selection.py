@@ -9,7 +9,7 @@ import trimesh
 
 from vsigd.geometry import gripper
 from vsigd.geometry.mirror_completion import mirror_far_side
-from vsigd.sampling.selection import SelectionConfig, feasible, ranked_order, ranking_key
+from vsigd.sampling.selection import SelectionConfig, far_side, feasible, ranked_order, ranking_key
 
 
 def pose(offset):
@@ -61,9 +61,10 @@ def test_a_viewpoint_drops_a_grasp_whose_finger_would_start_in_the_unseen_side()
     # centred; shifted 3 cm along the closing axis: its -x finger inside the unseen half
     grasps = np.stack([pose([0, 0, 0]), pose([0.03, 0, 0])])
     assert feasible(seen, grasps, SelectionConfig()).tolist() == [True, True]
-    assert feasible(seen, grasps, SelectionConfig(), camera).tolist() == [True, False]
+    far = far_side(seen, camera, SelectionConfig())
+    assert feasible(seen, grasps, SelectionConfig(), far).tolist() == [True, False]
     off = SelectionConfig(mirror_tolerance=None)
-    assert feasible(seen, grasps, off, camera).tolist() == [True, True]
+    assert feasible(seen, grasps, off, far).tolist() == [True, True]
 
 
 def test_rank_puts_feasible_grasps_first_then_orders_by_energy(cube_cloud):

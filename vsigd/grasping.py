@@ -186,7 +186,7 @@ class GraspGenerator:
             if len(given) != len(clouds):
                 raise ValueError(f"viewpoint: expected one per cloud ({len(clouds)}), got "
                                  f"{len(given)}")
-            viewpoints = [None if v is None else _viewpoint(v) for v in given]
+            viewpoints = [None if v is None else viewpoint_array(v) for v in given]
         if gropt and self.gripper_sdf is None:
             raise ValueError("gropt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
                              "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
@@ -283,10 +283,14 @@ def _override(config, changes: dict | None, name: str):
     return dataclasses.replace(config, **changes)
 
 
-def _viewpoint(value) -> np.ndarray:
-    """A camera centre (3,) in metres, or a ValueError that says what was wrong."""
-    v = np.asarray(value, dtype=np.float64)
+def viewpoint_array(value) -> np.ndarray:
+    """A camera centre (3,) in metres from 3 numbers or ``"x,y,z"``, or a ValueError that says
+    what was wrong."""
+    try:
+        v = np.array(value.split(",") if isinstance(value, str) else value, dtype=np.float64)
+    except ValueError:
+        v = np.zeros(0)
     if v.shape != (3,) or not np.isfinite(v).all():
         raise ValueError(f"viewpoint: expected the camera centre as 3 finite numbers (metres, "
-                         f"the cloud's frame), got {np.asarray(value).tolist()!r}")
+                         f"the cloud's frame), got {value!r}")
     return v

@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="points the selection checks the open hand against instead of the "
                         "object's (e.g. a scene cloud from more cameras; the frame the grasps "
                         "are sampled in)")
-    p.add_argument("--viewpoint", type=_viewpoint_arg, default=None, metavar="X,Y,Z",
+    p.add_argument("--viewpoint", default=None, metavar="X,Y,Z",
                    help="with --pointcloud: the cloud is one camera's view from this centre "
                         "(metres, the cloud's frame); the selection also rejects grasps that "
                         "would start in its mirrored far side (a depth image gets it from the "
@@ -132,16 +132,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="torch CPU threads (default: torch's choice, one per core)")
     p.add_argument("--progress", action="store_true", help="show the sampler's progress bar")
     return p
-
-
-def _viewpoint_arg(text: str) -> tuple[float, float, float]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three numbers, metres), got {text!r}")
-    return values
 
 
 def selection_override(oversample, max_oversample=None, critic_gate=None):
@@ -254,7 +244,7 @@ def depth_config(args, inputs: dict, result) -> dict:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from vsigd.data.pointcloud_files import load_point_cloud
-    from vsigd.grasping import GraspGenerator
+    from vsigd.grasping import GraspGenerator, viewpoint_array
     from vsigd.utils.files import atomic_path
 
     if args.num < 1:
@@ -277,10 +267,11 @@ def main(argv=None) -> int:
         points = load_point_cloud(args.pointcloud) if inputs is None else None
         extra = ({"collision_points": load_point_cloud(args.collision_cloud)}
                  if args.collision_cloud else {})
+        viewpoint = viewpoint_array(args.viewpoint) if args.viewpoint is not None else None
         if not args.mirror:  # no camera centre: nothing is mirrored
             extra["viewpoint"] = None
-        elif args.viewpoint is not None:
-            extra["viewpoint"] = args.viewpoint
+        elif viewpoint is not None:
+            extra["viewpoint"] = viewpoint
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
             selection=selection_override(args.oversample, args.max_oversample,
@@ -308,7 +299,7 @@ def main(argv=None) -> int:
     config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num": args.num,
               "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
               "seed": args.seed, "mesh": args.mesh, "collision_cloud": args.collision_cloud,
-              "viewpoint": None if args.viewpoint is None else list(args.viewpoint),
+              "viewpoint": None if viewpoint is None else viewpoint.tolist(),
               "mirror": args.mirror,
               "sampler": dataclasses.asdict(generator.sampler),
               "gropt_config": dataclasses.asdict(generator.gropt),

@@ -16,11 +16,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from vsigd.geometry.mirror_completion import mirror_far_side
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import SelectionConfig, feasible, ranked_order, ranking_key
+from vsigd.sampling.selection import SelectionConfig, far_side, feasible, ranked_order, ranking_key
 
 # each refill round's seed is the last one's plus this: its prior draw and Langevin noise are new
 _REFILL_SEED_STEP = 7919
@@ -77,11 +76,12 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
             raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
                              f"got {initial.shape}")
 
+    # each view's mirrored far side, once: the selection checks it, GrOpt's costs may see it
+    fars = [far_side(c, v, selection) for c, v in zip(clouds, viewpoints, strict=True)]
     gropt_clouds = clouds
     if gripper_sdf is not None and (gropt or GrOptConfig()).far_side:
-        gropt_clouds = [c if v is None else
-                        np.concatenate([c, mirror_far_side(c, v, selection.mirror_quantile)])
-                        for c, v in zip(clouds, viewpoints, strict=True)]
+        gropt_clouds = [c if f is None else np.concatenate([c, f])
+                        for c, f in zip(clouds, fars, strict=True)]
 
     def draw(indices, count, round_seed, start=None):
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
@@ -96,8 +96,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     if selection.oversample == 1:  # no selection: all feasible
         ok = [np.ones(t.shape[0], bool) for t in T]
     else:
-        ok = [feasible(c, t, selection, v) for c, t, v in zip(checked, T, viewpoints,
-                                                               strict=True)]
+        ok = [feasible(c, t, selection, f) for c, t, f in zip(checked, T, fars, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num``
     drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
@@ -114,7 +113,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
             if costs is not None:
                 costs[b].append(cost_more[k])
             ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection,
-                                                    viewpoints[b])])
+                                                    fars[b])])
         drawn += count
     grasps, scores = [], []
     for b in range(len(clouds)):

@@ -85,18 +85,25 @@ class SelectionConfig:
         return self.oversample if self.max_oversample is None else self.max_oversample
 
 
+def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None,
+             config: SelectionConfig) -> np.ndarray | None:
+    """The mirrored far side of a single-view ``cloud`` seen from ``viewpoint`` (the camera
+    centre (3,) in its frame; None for a cloud that is not a view: None)."""
+    if viewpoint is None:
+        return None
+    return mirror_far_side(cloud, viewpoint, config.mirror_quantile)
+
+
 def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig,
-             viewpoint: np.ndarray | None = None) -> np.ndarray:
-    """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``; with
-    ``viewpoint`` (the camera centre (3,) of a single-view cloud, in its frame) also the mirror
-    check of the far side."""
+             far: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``; with ``far``
+    (``far_side`` of a single-view cloud) also the mirror check of the far side."""
     cloud = np.asarray(cloud, dtype=np.float64)
     between = gripper.closing_region_counts(cloud, T_obj_grasp)
     ok = between >= config.min_points_between
     if ok.any():
         ok[ok] = points_inside_hand(cloud, T_obj_grasp[ok]) <= config.max_points_in_hand
-    if viewpoint is not None and config.mirror_tolerance is not None and ok.any():
-        far = mirror_far_side(cloud, viewpoint, config.mirror_quantile)
+    if far is not None and config.mirror_tolerance is not None and ok.any():
         ok[ok] = points_inside_hand(far, T_obj_grasp[ok]) <= config.mirror_tolerance * len(far)
     return ok
 
