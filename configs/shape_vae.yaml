@@ -24,6 +24,11 @@ model:
     # same run with model.init_args.lr=1.0e-4
     lr: 5.0e-4
     warmup_steps: 100
+    # an autoencoder for 300 steps, then the VAE with the KL's weight ramped over 300 more: from
+    # the first step the posterior collapsed onto the prior on the ACRONYM subset (docs/results.md,
+    # "Shape inference on these objects"); the paper's VAE from the first step: 0 here and
+    # net.init_args.init_logvar 0
+    kl_warmup_steps: 300
     net:
       class_path: vsigd.nets.shape_vae.TriplaneShapeVAE
       init_args:
@@ -36,6 +41,7 @@ model:
         vae_downsample: 2
         siren_hidden: 128
         siren_layers: 4
+        init_logvar: -6.0  # the encoder's first sigma 0.05, below the latent's small initial means
 data:
   class_path: vsigd.data.shape_data.ShapeDataModule
   init_args:

@@ -9,6 +9,7 @@ from vsigd.nets.plane_vae import gaussian_kl
 from vsigd.nets.shape_vae import TriplaneShapeVAE
 from vsigd.nets.triplane import gather_from_cells, sample_planes, scatter_to_planes
 from vsigd.nets.vnn import VNNShapeVAE
+from vsigd.tasks.shape_vae import ShapeVAETask
 
 
 def test_plane_sampling_is_bilinear():
@@ -110,3 +111,50 @@ def test_triplane_vae_overfits_one_box():
     end, sign_acc = held_out_error()
     assert end < 0.15 * start, (start, end)
     assert sign_acc > 0.95
+
+
+def test_kl_weight_is_zero_while_an_autoencoder_then_ramps():
+    net = TriplaneShapeVAE(channels=8, resolution=8, pointnet_hidden=16, vae_hidden=16,
+                           latent_channels=4, siren_hidden=32, siren_layers=2)
+    task = ShapeVAETask(net, beta_kl=1e-5, kl_warmup_steps=100)
+    weights = [task.kl_weight(s) for s in (0, 99, 100, 150, 200, 10_000)]
+    assert weights == pytest.approx([0, 0, 0, 0.5e-5, 1e-5, 1e-5])
+    assert ShapeVAETask(net, beta_kl=1e-5, kl_warmup_steps=0).kl_weight(0) == 1e-5
+    with pytest.raises(ValueError, match="kl_warmup_steps"):
+        ShapeVAETask(net, kl_warmup_steps=-1)
+
+
+def _two_boxes(gen, n_cloud=256, n_queries=512):
+    """A batch of two boxes of different proportions: clouds, queries and exact SDFs."""
+    halves = [torch.tensor([0.6, 0.35, 0.2]), torch.tensor([0.2, 0.25, 0.6])]
+    clouds = torch.stack([_box_surface(n_cloud, h, gen) for h in halves])
+    queries = torch.stack([torch.cat([_box_surface(n_queries // 2, h, gen)
+                                      + 0.05 * torch.randn(n_queries // 2, 3, generator=gen),
+                                      torch.rand(n_queries // 2, 3, generator=gen) * 2 - 1])
+                           for h in halves])
+    sdf = torch.stack([_box_sdf(q, h) for q, h in zip(queries, halves, strict=True)])
+    return {"points": clouds, "queries": queries, "sdf": sdf}
+
+
+def test_trained_latent_tells_two_boxes_apart():
+    """Trained by ShapeVAETask's schedule (an autoencoder first, then the VAE), each box's
+    latent decodes its own box: another box's latent at its queries errs several times more."""
+    import lightning as L
+
+    torch.manual_seed(0)
+    gen = torch.Generator().manual_seed(0)
+    batches = [_two_boxes(gen, 128, 256) for _ in range(150)]
+    net = TriplaneShapeVAE(channels=16, resolution=16, pointnet_hidden=32, vae_hidden=32,
+                           latent_channels=4, siren_hidden=64, siren_layers=3)
+    task = ShapeVAETask(net, beta_kl=1e-5, lr=1e-3, kl_warmup_steps=50)
+    trainer = L.Trainer(max_steps=len(batches), accelerator="cpu", devices=1, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False)
+    trainer.fit(task, torch.utils.data.DataLoader(batches, batch_size=None))
+    test = _two_boxes(gen)
+    with torch.no_grad():
+        code = net.decode(net.encode(test["points"]).mu)
+        own = (net.sdf(code, test["queries"]) - test["sdf"]).abs().mean()
+        swapped = (net.sdf(code.flip(0), test["queries"]) - test["sdf"]).abs().mean()
+    assert own < 0.05, own
+    assert swapped > 3 * own, (own, swapped)

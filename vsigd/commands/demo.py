@@ -51,11 +51,12 @@ class Preset:
 
 PRESETS = {
     "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo", 8),
-    # 106 training files: 20 ShapeVAE epochs (53 steps each) and 70 GraspEBM epochs (106 steps
-    # each): SR still rising from 40 to 70 epochs on Dec 15; measured end to end at 124 min on
-    # a loaded 2-core machine (docs/benchmarks.md, docs/results.md "ACRONYM subset")
+    # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
+    # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
+    # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
+    # (docs/benchmarks.md, docs/results.md "ACRONYM subset")
     "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
-                      "reports/acronym", 3, {"shape_vae": 20, "grasp_ebm": 70}, ("--oracle",)),
+                      "reports/acronym", 3, {"shape_vae": 30, "grasp_ebm": 70}, ("--oracle",)),
 }
 
 

@@ -20,7 +20,13 @@ class PlaneVAE(nn.Module):
     """
 
     def __init__(self, channels: int = 32, hidden: int = 64, latent_channels: int = 8,
-                 downsample: int = 2):
+                 downsample: int = 2, init_logvar: float = -6.0):
+        """
+        Args:
+            init_logvar: the untrained encoder's log sigma^2. -6 (sigma 0.05) keeps the sampled
+                noise below the latent's small initial means; at 0 (sigma 1) it drowns them
+                and the decoder has nothing to read.
+        """
         super().__init__()
         self.plane_embedding = nn.Parameter(torch.zeros(3, channels, 1, 1))
         enc = [_conv(channels, hidden)]
@@ -28,6 +34,8 @@ class PlaneVAE(nn.Module):
             enc.append(_conv(hidden, hidden, stride=2))
         self.encoder = nn.Sequential(*enc)
         self.to_moments = nn.Conv2d(hidden, 2 * latent_channels, 1)
+        with torch.no_grad():
+            self.to_moments.bias[latent_channels:].fill_(init_logvar)
         dec = [_conv(latent_channels, hidden)]
         for _ in range(downsample):
             dec += [nn.Upsample(scale_factor=2, mode="nearest"), _conv(hidden, hidden)]

@@ -42,6 +42,7 @@ class TriplaneShapeVAE(nn.Module):
         resolution: plane resolution R (divisible by 2 ** vae_downsample).
         pointnet_hidden, pointnet_blocks: width and depth of Psi.
         vae_hidden, latent_channels, vae_downsample: Theta (latent is (3, Z, R/2^d, R/2^d)).
+        init_logvar: Theta's initial posterior log-variance (vsigd.nets.plane_vae.PlaneVAE).
         siren_hidden, siren_layers: Phi.
     """
 
@@ -49,14 +50,15 @@ class TriplaneShapeVAE(nn.Module):
 
     def __init__(self, channels: int = 32, resolution: int = 32, pointnet_hidden: int = 64,
                  pointnet_blocks: int = 3, vae_hidden: int = 64, latent_channels: int = 8,
-                 vae_downsample: int = 2, siren_hidden: int = 128, siren_layers: int = 4):
+                 vae_downsample: int = 2, siren_hidden: int = 128, siren_layers: int = 4,
+                 init_logvar: float = -6.0):
         super().__init__()
         if resolution % (2**vae_downsample):
             raise ValueError(f"resolution {resolution} must be divisible by 2**vae_downsample "
                              f"= {2**vae_downsample}")
         self.channels = channels
         self.encoder = LocalPoolPointNet(channels, pointnet_hidden, resolution, pointnet_blocks)
-        self.vae = PlaneVAE(channels, vae_hidden, latent_channels, vae_downsample)
+        self.vae = PlaneVAE(channels, vae_hidden, latent_channels, vae_downsample, init_logvar)
         self.decoder = Siren(3, 1, siren_hidden, siren_layers, feature_dim=channels)
 
     @property
