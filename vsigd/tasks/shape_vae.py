@@ -29,7 +29,8 @@ class ShapeVAETask(BaseTask):
                 from the first step, the posterior collapsed onto the prior before the decoder
                 learned to read it (on the ACRONYM subset the KL fell from 110 to 0.04 and
                 swapping two objects' latents changed no prediction); as an autoencoder the
-                decoder reads it after ~200 steps there. 0: a VAE from the first step.
+                decoder learns to read it within a few hundred steps. 0: a VAE from the first
+                step.
         """
         super().__init__(lr, weight_decay, lr_schedule, warmup_steps)
         self.save_hyperparameters()
