@@ -63,6 +63,10 @@ model:
         fourier_scale: 4.0
         head_hidden: 256
         activation: silu  # smooth: a ReLU energy's score is piecewise constant in the pose
+        # the full FiLM map (~70% of the network's multiply-adds). 128, a bottleneck: sampling
+        # ~25% faster, but SR 0.8 points lower on the ACRONYM validation split and 1.5 on the
+        # test split (docs/results.md, "A cheaper sampler step"), so an option, not the default
+        film_rank: null
     sampler:
       sigma_max: 0.74
       sigma_min: 0.02

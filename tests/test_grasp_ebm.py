@@ -52,6 +52,33 @@ def test_energy_net_film_dropout_and_shapes():
     assert not torch.allclose(net(features, noise), net(features, 1 - noise))
 
 
+def test_low_rank_film_starts_as_the_identity_and_learns():
+    torch.manual_seed(0)
+    features, noise = torch.randn(2, 5, 8, 12), torch.rand(2, 5)
+    full = GraspEnergyNet(num_points=8, point_dim=4, hidden=32, layers=4, dropout=0.0)
+    low = GraspEnergyNet(num_points=8, point_dim=4, hidden=32, layers=4, dropout=0.0,
+                         film_rank=3)
+    full(features, noise), low(features, noise)  # the lazy per-point maps take their width
+    assert "film.weight" in full.state_dict()  # checkpoints before the option still load
+    cond_dim, out = 8 * 4 + 64, 2 * 32 * 2
+    assert sum(p.numel() for p in low.film.parameters()) == cond_dim * 3 + 3 + 3 * out + out
+    # gamma = beta = 0 at the start: the modulation is the identity, whatever the rank
+    low_gb = low.film(torch.randn(7, cond_dim))
+    torch.testing.assert_close(low_gb, torch.zeros_like(low_gb))
+    # the zero-initialised second map gets gradients first, then the first map through it
+    bottleneck = low.film[0].weight.detach().clone()
+    opt = torch.optim.SGD(low.parameters(), lr=0.1)
+    for _ in range(3):
+        opt.zero_grad()
+        (low(features, noise) - 1.0).pow(2).mean().backward()
+        opt.step()
+    assert low.film[1].weight.abs().sum() > 0
+    assert not torch.equal(low.film[0].weight, bottleneck)
+    for bad in (0, -2, True):
+        with pytest.raises(ValueError, match="film_rank"):
+            GraspEnergyNet(num_points=8, film_rank=bad)
+
+
 def _dataset(root, split, **kwargs):
     return GraspDataset(root, split, **kwargs)
 
@@ -260,6 +287,43 @@ def test_cloud_offsets_say_which_side_of_the_hand_the_surface_is(tiny_shape_vae_
     torch.testing.assert_close(features[0, 1, 0, 1:4], torch.tensor([0.1, 0.0, 0.0]))
     with pytest.raises(ValueError, match="cloud_offset extends cloud_distance"):
         GraspEnergyNet("pads", 4, cloud_offset=True)
+
+
+@pytest.mark.parametrize("inputs", [{}, {"sdf_values": True},
+                                    {"cloud_distance": True, "cloud_offset": True}])
+def test_the_samplers_energy_maps_the_planes_once_and_equals_the_trained_one(
+        tiny_shape_vae_ckpt, inputs):
+    from vsigd.diffusion.lie import lie_score
+    from vsigd.diffusion.schedule import NoiseSchedule
+    from vsigd.geometry.normalization import Normalization
+    from vsigd.nets.conditioned_energy import ConditionedEnergy, conditioning_inputs
+    from vsigd.sampling.langevin import sample_prior
+
+    torch.manual_seed(0)
+    shape = load_task(tiny_shape_vae_ckpt, "shape_vae").net.eval()
+    net = GraspEnergyNet("pads", 4, hidden=32, layers=4, dropout=0.0, film_rank=8,
+                         **inputs).eval()
+    energy = ConditionedEnergy(shape, net, NoiseSchedule(0.01, 0.74, 10))
+    width = energy.input_width
+    net(torch.zeros(1, net.num_points, width), torch.zeros(1))
+    torch.nn.init.normal_(net.film[1].weight, std=0.1)  # a FiLM that modulates
+    rng = np.random.default_rng(0)
+    clouds = [rng.uniform(-0.04, 0.04, (300, 3)), rng.uniform(-0.06, 0.06, (200, 3))]
+    norms = [Normalization.fit(c) for c in clouds]
+    sampler_energy = energy.condition(clouds, norms, np.random.default_rng(1), "cpu")
+    code, scale, cloud = conditioning_inputs(energy.encode, clouds, norms,
+                                             np.random.default_rng(1), "cpu")
+    T = sample_prior(2, 16, scale, torch.Generator().manual_seed(0))
+    for sigma in (0.5, 0.02):
+        with torch.no_grad():
+            expected = energy(code, T, scale, sigma, cloud)
+            got = sampler_energy(T, sigma)
+        assert expected.std() > 0
+        torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-4)
+        score, _ = lie_score(lambda H, s=sigma: sampler_energy(H, s), T, 8.0)
+        expected_score, _ = lie_score(lambda H, s=sigma: energy(code, H, scale, s, cloud), T,
+                                      8.0)
+        torch.testing.assert_close(score, expected_score, rtol=1e-4, atol=1e-3)
 
 
 def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny_shape_vae_ckpt,

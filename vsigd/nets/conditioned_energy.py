@@ -54,7 +54,7 @@ def offset_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
     """(B, Q) index of each query's nearest cloud point: a k-d tree on the CPU (a few ms for
     the sampler's 9200 queries, where the full distance matrix takes ~40 ms), the distance
-    matrix on a GPU."""
+    matrix on a GPU. One thread: queried on two beside torch's own, it ran slower."""
     if queries.device.type != "cpu":
         return torch.cdist(queries, cloud).argmin(dim=-1)
     found = [cKDTree(c).query(q)[1] for q, c in zip(queries.float().numpy(),
@@ -74,6 +74,17 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
     cloud point (normalised units), and with ``cloud_offset`` the vector to that point in the
     gripper's frame (which side of a pad the surface lies on: an unsigned distance reads the
     same for a pad just outside a wall and one just inside it)."""
+    flat, parts = _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions,
+                                sdf_values, cloud, cloud_offset)
+    parts.append(shape_net.features(code, flat).view(*T_ctr_grasp.shape[:2],
+                                                      len(points_gripper), -1))
+    return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
+
+
+def _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions, sdf_values,
+                  cloud, cloud_offset):
+    """hand_features' pieces before the shape features: (the queries (B, N * P, 3) in the
+    normalised frame, the list of (B, N, P, k) inputs that precede the features)."""
     B, N = T_ctr_grasp.shape[:2]
     # the queries' positions in float32 even under mixed precision: bf16 would round them to
     # ~1 mm at the noise levels the sampler ends on
@@ -90,8 +101,7 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
             parts.append(offset.norm(dim=-1, keepdim=True))
             if cloud_offset:  # R^T v: the offsets in the gripper's frame
                 parts.append(offset @ T_ctr_grasp[..., :3, :3].float())
-    parts.append(shape_net.features(code, flat).view(B, N, len(points_gripper), -1))
-    return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
+    return flat, parts
 
 
 def normalized_clouds(clouds, norms, rng, device) -> list[torch.Tensor]:
@@ -164,4 +174,34 @@ class ConditionedEnergy:
         (vsigd.geometry.normalization), which define each object's centred frame.
         """
         code, scale, cloud = conditioning_inputs(self.encode, clouds, norms, rng, device)
+        if hasattr(self.shape_net, "mapped_planes"):
+            return self._mapped_energy(code, scale, cloud)
         return lambda T, sigma: self(code, T, scale, sigma, cloud)
+
+    def _mapped_energy(self, code, scale, cloud):
+        """The same energy as ``self(code, ...)``, with the network's per-point map applied to
+        the shape planes once instead of to every query's features: the sampler's queries read
+        point_dim (16) channels instead of the planes' 3C (96), and neither the wide features
+        nor their map's backward are formed at each step (docs/benchmarks.md, "Grasp
+        sampling"). The weights are read now: the energy is for sampling, not training."""
+        net = self.net
+        weight, bias = net.point_map.weight, net.point_map.bias
+        feature_dim = self.shape_net.feature_dim
+        mapped = self.shape_net.mapped_planes(code, weight[:, -feature_dim:])
+        other_weight = weight[:, :-feature_dim]
+        if not net.cloud_distance:
+            cloud = None
+
+        def energy_fn(T, sigma):
+            B, N = T.shape[:2]
+            flat, parts = _query_inputs(self.shape_net, code, T, scale, net.points_gripper,
+                                        net.positions, net.sdf_values, cloud, net.cloud_offset)
+            codes = self.shape_net.mapped_features(mapped, flat).view(B, N, net.num_points, -1)
+            if parts:
+                codes = codes + torch.cat(parts, dim=-1) @ other_weight.T
+            codes = codes + bias
+            sigma = torch.as_tensor(sigma, dtype=codes.dtype, device=codes.device)
+            return net.energy_of_point_codes(
+                codes, self.schedule.normalized_log(sigma).expand(B, N)) / sigma
+
+        return energy_fn

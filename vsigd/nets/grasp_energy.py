@@ -118,6 +118,11 @@ class GraspEnergyNet(nn.Module):
             few periods over the range: enough to tell the levels apart, smooth between them.
         head_hidden: width of the two-layer energy head.
         activation: "relu" (the paper's), "silu" or "softplus" (smooth: see the module's note).
+        film_rank: None: gamma and beta are one linear map of [c, noise features];
+            an integer r: through a rank-r bottleneck (two linear maps). With 46 query points
+            the full map (800 -> 2560 for 10 layers of 256) is ~70% of the network's
+            multiply-adds; r = 128 sampled 25-30% faster and scored ~1 point lower
+            (docs/results.md, "A cheaper sampler step").
     """
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
@@ -125,7 +130,8 @@ class GraspEnergyNet(nn.Module):
                  cloud_distance: bool = False, cloud_offset: bool = False,
                  point_dim: int = 16,
                  hidden: int = 256, layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
-                 fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu"):
+                 fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu",
+                 film_rank: int | None = None):
         super().__init__()
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got "
@@ -133,6 +139,8 @@ class GraspEnergyNet(nn.Module):
         if layers < 2:
             raise ValueError(f"the feature extractor needs at least 2 layers, got {layers}")
         check_cloud_inputs(cloud_distance, cloud_offset)
+        if film_rank is not None and (isinstance(film_rank, bool) or film_rank < 1):
+            raise ValueError(f"film_rank must be a positive integer or null, got {film_rank!r}")
         points = gripper_query_points(query_points, num_points, points_seed)
         self.register_buffer("points_gripper", torch.as_tensor(points, dtype=torch.float32))
         self.positions = positions
@@ -145,9 +153,12 @@ class GraspEnergyNet(nn.Module):
         self.layers = nn.ModuleList([weight_norm(nn.Linear(cond_dim, hidden))] + [
             weight_norm(nn.Linear(hidden, hidden)) for _ in range(layers - 1)])
         self.film_layers = list(range(1, layers, 2))  # 0-based: the 2nd, 4th, ... layers
-        self.film = nn.Linear(cond_dim, 2 * hidden * len(self.film_layers))
-        nn.init.zeros_(self.film.weight)  # start as the identity modulation
-        nn.init.zeros_(self.film.bias)
+        film_out = nn.Linear(cond_dim if film_rank is None else film_rank,
+                             2 * hidden * len(self.film_layers))
+        nn.init.zeros_(film_out.weight)  # start as the identity modulation
+        nn.init.zeros_(film_out.bias)
+        self.film = film_out if film_rank is None else nn.Sequential(
+            nn.Linear(cond_dim, film_rank), film_out)
         self.dropout = nn.Dropout(dropout)
         self.activation = ACTIVATIONS[activation]()
         self.head = nn.Sequential(nn.Linear(hidden, head_hidden), ACTIVATIONS[activation](),
@@ -159,7 +170,13 @@ class GraspEnergyNet(nn.Module):
 
     def forward(self, point_features: torch.Tensor, noise_level: torch.Tensor) -> torch.Tensor:
         """``point_features`` (..., P, F); ``noise_level`` (...) normalised log sigma in [0, 1]."""
-        c = self.point_map(point_features).flatten(-2)
+        return self.energy_of_point_codes(self.point_map(point_features), noise_level)
+
+    def energy_of_point_codes(self, codes: torch.Tensor, noise_level: torch.Tensor) -> torch.Tensor:
+        """The network after its per-point map: ``codes`` (..., P, point_dim), which a caller
+        may compute another way (vsigd.nets.conditioned_energy maps the shape planes once per
+        object instead of every query's features)."""
+        c = codes.flatten(-2)
         cond = torch.cat([c, self.noise_features(noise_level).expand(*c.shape[:-1], -1)], -1)
         gammas_betas = self.film(cond).chunk(2 * len(self.film_layers), dim=-1)
         h = cond

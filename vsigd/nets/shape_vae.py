@@ -79,6 +79,18 @@ class TriplaneShapeVAE(nn.Module):
         """(B, Q, 3C) per-plane features at the queries, for the grasp energy model."""
         return sample_planes(code, queries).flatten(2)
 
+    def mapped_planes(self, code: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        """(B, 3, C, R, R) planes and a linear map's (K, 3C) weight over ``features`` ->
+        (B, 3, K, R, R): each plane's channels mapped by its block of the weight. Bilinear
+        sampling is linear in the planes, so ``mapped_features`` of these equals ``weight @
+        features`` at every query while reading K channels instead of 3C."""
+        B, P, C = code.shape[:3]
+        return torch.einsum("kpc,bpcuv->bpkuv", weight.reshape(-1, P, C), code)
+
+    def mapped_features(self, mapped: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+        """(B, Q, K) ``weight @ features(code, queries)`` from ``mapped_planes``' output."""
+        return sample_planes(mapped, queries).sum(dim=2)
+
     def forward(self, points: torch.Tensor, queries: torch.Tensor, sample: bool = True):
         posterior = self.encode(points)
         z = posterior.sample() if sample else posterior.mu
