@@ -163,9 +163,14 @@ class ConditionedEnergy:
                                  self.net.sdf_values,
                                  cloud if self.net.cloud_distance else None,
                                  self.net.cloud_offset)
-        sigma = torch.as_tensor(sigma, dtype=features.dtype, device=features.device)
-        energy = self.net(features, self.schedule.normalized_log(sigma).expand(B, N))
-        return energy / sigma
+        sigma, level = self._noise_level(sigma, features, B, N)
+        return self.net(features, level) / sigma
+
+    def _noise_level(self, sigma, like: torch.Tensor, B: int, N: int):
+        """(sigma as a tensor like ``like``, the network's (B, N) noise input): the energy is
+        the network's output divided by sigma (the module's note, 5)."""
+        sigma = torch.as_tensor(sigma, dtype=like.dtype, device=like.device)
+        return sigma, self.schedule.normalized_log(sigma).expand(B, N)
 
     def condition(self, clouds: list[np.ndarray], norms, rng, device):
         """The energy of B objects for the sampler: ``energy_fn(T_ctr_grasp, sigma) -> (B, N)``.
@@ -200,8 +205,7 @@ class ConditionedEnergy:
             if parts:
                 codes = codes + torch.cat(parts, dim=-1) @ other_weight.T
             codes = codes + bias
-            sigma = torch.as_tensor(sigma, dtype=codes.dtype, device=codes.device)
-            return net.energy_of_point_codes(
-                codes, self.schedule.normalized_log(sigma).expand(B, N)) / sigma
+            sigma, level = self._noise_level(sigma, codes, B, N)
+            return net.energy_of_point_codes(codes, level) / sigma
 
         return energy_fn
