@@ -4,7 +4,7 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_sampler.py
     .venv/bin/python benchmarks/bench_sampler.py --ckpt runs/grasp_ebm/checkpoints/last.ckpt \\
         --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5 \\
-        [--critic runs/grasp_critic/checkpoints/last.ckpt]
+        [--critic runs/grasp_critic/checkpoints/last.ckpt [--critic-guidance 5]]
 
 Timing depends on the networks' sizes and the schedule, not on their weights: without --ckpt the
 networks of configs/grasp_ebm.yaml, configs/shape_vae.yaml and configs/gripper_sdf.yaml are built
@@ -63,12 +63,15 @@ def seen_half(cloud: np.ndarray, camera: np.ndarray) -> np.ndarray:
 
 
 def time_generate(generator, cloud, num: int, gropt: bool, repeats: int,
-                  viewpoint=None) -> float:
-    generator.generate(cloud, num=num, gropt=gropt, viewpoint=viewpoint)  # warm-up
+                  viewpoint=None, critic_guidance: float = 0.0) -> float:
+    options = {"gropt": gropt, "viewpoint": viewpoint}
+    if critic_guidance:
+        options["critic_guidance"] = critic_guidance
+    generator.generate(cloud, num=num, **options)  # warm-up
     times = []
     for r in range(repeats):
         start = time.perf_counter()
-        generator.generate(cloud, num=num, gropt=gropt, seed=r, viewpoint=viewpoint)
+        generator.generate(cloud, num=num, seed=r, **options)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -80,6 +83,8 @@ def main(argv=None):
     p.add_argument("--nums", type=int, nargs="+", default=[100, 500])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--critic", help="a GraspCritic checkpoint ranking the candidates, with --ckpt")
+    p.add_argument("--critic-guidance", type=float, default=0.0, metavar="W",
+                   help="with --critic: its -log P(success) x W also in the noise-free steps")
     p.add_argument("--oversample", type=int, default=None,
                    help="candidates per grasp kept (default: the config's or checkpoint's); "
                         "--oversample 8 times the refill's worst case, an object whose "
@@ -90,6 +95,8 @@ def main(argv=None):
                    help="a single view of the cylinder, timed with its camera as the "
                         "viewpoint (the mirror check) and without")
     args = p.parse_args(argv)
+    if args.critic_guidance and not args.critic:
+        p.error("--critic-guidance needs --critic")
     from vsigd.grasping import GraspGenerator
 
     if args.ckpt:
@@ -106,7 +113,8 @@ def main(argv=None):
           f"{s.evaluations} energy gradients per candidate, "
           f"{generator.selection.oversample} candidates per grasp "
           f"(refilled up to {generator.selection.refill_limit} where short)"
-          + (", ranked by the critic" if getattr(generator, "critic", None) else ""))
+          + (", ranked by the critic" if getattr(generator, "critic", None) else "")
+          + (f", guiding with weight {args.critic_guidance}" if args.critic_guidance else ""))
     cloud, viewpoint = cylinder_cloud(), None
     if args.view:
         viewpoint = np.array([0.5, 0.0, 0.05])
@@ -118,7 +126,8 @@ def main(argv=None):
             if gropt and generator.gripper_sdf is None:
                 continue
             for point in ([viewpoint, None] if args.view else [None]):
-                t = time_generate(generator, cloud, num, gropt, args.repeats, point)
+                t = time_generate(generator, cloud, num, gropt, args.repeats, point,
+                                  args.critic_guidance)
                 print(f"{num:>7} {'on' if gropt else 'off':>6} "
                       f"{'on' if point is not None else 'off':>7} {t:>8.2f} "
                       f"{1000 * t / s.evaluations:>12.1f}")

@@ -158,3 +158,27 @@ def test_the_fingers_start_next_to_the_object():
     for clearance in (0.005, 0.04):
         res = GraspSimulator({"preclose_clearance": clearance}).evaluate(cube(), grasps, mass=0.05)
         assert res.reason.tolist() == ["success", "success", "empty"]
+
+
+def test_compliant_contacts_let_the_pads_sink_in_by_about_the_set_depth():
+    # a 4 cm cube held centred: rigid, the pads stop at its faces (each finger closed 2 cm from
+    # fully open); compliant, the closing force presses them in, the deeper the softer, and the
+    # grasp still holds
+    from vsigd.sim.collision_shapes import collision_pieces
+    from vsigd.sim.objects import object_model
+
+    def pressed_in(config):
+        model = object_model(cube(), 0.05, 1.0, config.density, config.friction)
+        world = GraspWorld(model, collision_pieces(model.mesh, config).pieces, config)
+        try:
+            outcome = world.run(grasp_at([0, 0, 0]), reach=0.02)
+            joints = world.bullet.getJointStates(world.hand, [0, 1])
+        finally:
+            world.close()
+        return outcome.reason, (joints[0][0] + joints[1][0]) / 2 - 0.02  # m past each face
+
+    rigid, soft, softer = (pressed_in(SimConfig(contact_depth=d)) for d in (0.0, 0.002, 0.008))
+    assert [r for r, _ in (rigid, soft, softer)] == ["success"] * 3
+    assert abs(rigid[1]) < 0.001  # Bullet's margins keep the rigid pads a fraction of a mm off
+    for (_, depth), nominal in ((soft, 0.002), (softer, 0.008)):
+        assert 0.5 * nominal < depth - rigid[1] < 1.5 * nominal

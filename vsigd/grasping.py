@@ -38,7 +38,8 @@ place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts the
 
 With a grasp critic (vsigd.tasks.grasp_critic), the candidates are ranked by its predicted
 success instead (within the better half by energy: ``selection={"critic_gate": 1.0}`` lets it
-order them all), and the scores are minus its log-probability:
+order them all), its -log P(success) x ``CRITIC_GUIDANCE`` joins the noise-free steps' cost
+(``critic_guidance=0`` ranks only), and the scores are minus its log-probability:
 
     generator = GraspGenerator.from_checkpoint("runs/grasp_ebm/checkpoints/last.ckpt",
                                                critic="runs/grasp_critic/checkpoints/last.ckpt")
@@ -68,6 +69,12 @@ TABLE_MARGIN_M = 0.005
 # Rounds that refill dropped grasps sample 2x, then 4x the grasps asked for: where fewer than a
 # quarter clear the table, the plane, the pose or the model is at fault, not the sample size.
 MAX_TABLE_OVERSAMPLE = 4
+
+# the critic's -log P(success), times this, in the noise-free steps when a critic is given:
+# chosen on the ACRONYM validation split (ours + critic 0.830 -> 0.838 at 1024 points, 0.741
+# -> 0.760 on single views; 20: 0.838 and 0.752), then +2.1 / +2.6 points at 1024 points on
+# the test split (docs/results.md, "The critic in the noise-free steps")
+CRITIC_GUIDANCE = 5.0
 
 
 class FrameWarning(UserWarning):
@@ -142,7 +149,8 @@ class GraspGenerator:
 
     def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
                  progress: bool = False, energy_model=None, use_critic: bool = True,
-                 critic_guidance: float = 0.0, collision_points=None, viewpoint=None):
+                 critic_guidance: float = CRITIC_GUIDANCE, collision_points=None,
+                 viewpoint=None):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -152,11 +160,12 @@ class GraspGenerator:
         log-probability of success, by which the candidates are then ranked.
         ``energy_model`` replaces the network's conditioned energy (e.g. the oracle of
         vsigd.sampling.oracle) under the same sampler, selection and GrOpt.
-        ``critic_guidance`` > 0 also adds the critic's -log P(success), times that weight, to
-        the cost of the noise-free steps. ``collision_points`` (a cloud, or one per cloud, in
-        the same frame): what the selection checks the open hand against instead of the
-        object's points, e.g. a scene cloud from more cameras that also sees the side facing
-        away from this view; the model is still conditioned on ``points`` alone.
+        ``critic_guidance`` > 0 (CRITIC_GUIDANCE unless given) also adds the critic's -log
+        P(success), times that weight, to the cost of the noise-free steps; 0 ranks only.
+        ``collision_points`` (a cloud, or one per cloud, in the same frame): what the
+        selection checks the open hand against instead of the object's points, e.g. a scene
+        cloud from more cameras that also sees the side facing away from this view; the model
+        is still conditioned on ``points`` alone.
         ``viewpoint`` (the camera centre (3,) in the cloud's frame, or one per cloud, None for
         a cloud that is not a single view): the cloud is one camera's view, and the selection
         also rejects grasps that would start in its mirrored far side, which GrOpt's costs see

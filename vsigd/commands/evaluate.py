@@ -82,9 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --critic: it orders the best F of the candidates by energy, "
                         "the rest follow by energy (default: the selection's, 0.5; 1: the "
                         "critic orders them all)")
-    p.add_argument("--critic-guidance", type=float, default=0.0, metavar="W",
+    p.add_argument("--critic-guidance", type=float, default=None, metavar="W",
                    help="with --critic: its -log P(success) x W also joins the noise-free steps' "
-                        "cost in the critic rows (default 0: ranking only)")
+                        "cost in the critic rows (default: the generator's, "
+                        "vsigd.grasping.CRITIC_GUIDANCE; 0: ranking only)")
     p.add_argument("--baseline-ckpt", help="GraspEBM checkpoint of the VNN / SE(3)-DiF baseline")
     p.add_argument("--oracle", action="store_true",
                    help="also the oracle energy (and oracle+gropt with --gropt)")
@@ -130,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 def build_methods(args):
     from vsigd.commands.grasp import selection_override
     from vsigd.evaluation.methods import MethodSet, ModelMethod, OracleMethod, ReferenceMethod
-    from vsigd.grasping import GraspGenerator
+    from vsigd.grasping import CRITIC_GUIDANCE, GraspGenerator
 
     out = MethodSet()
     selection = selection_override(args.oversample, args.max_oversample,
@@ -150,6 +151,8 @@ def build_methods(args):
         # the same network and settings as ours, its candidates ranked by the critic
         ranked = GraspGenerator(ours.task, ours.gripper_sdf, ours.sampler, ours.gropt,
                                 ours.selection, critic=critic)
+        if args.critic_guidance is None:  # recorded in the report's settings as used
+            args.critic_guidance = CRITIC_GUIDANCE
         w = args.critic_guidance
         out.methods.append(ModelMethod("ours+critic", ranked, seed=args.seed,
                                        critic_guidance=w))

@@ -74,6 +74,16 @@ class SimConfig:
     finger_edge_radius: float = 0.003  # m, the fingers' edges rounded by this; measured: FleX
     # drops cylinders touching the last ~2 mm of a pad, a sharp-edged pad holds them
     finger_mass: float = 0.1  # kg, panda.urdf's finger links
+    # m, how deep the closing force would press one contact point into the object: the hand's
+    # contacts are springs of stiffness finger_force / contact_depth (in proportion to the grip,
+    # so every object is pressed alike, whatever its mass) with damping contact_damping_ratio x
+    # critical for the object's mass, a compliant contact in place of Bullet's rigid one (0).
+    # Measured (docs/simulator.md, "Compliant contacts"): 4 mm at damping 0.3 agrees better
+    # with FleX (training files 0.819 -> 0.835, held out 0.803 -> 0.813) but simulates the
+    # example mug and table 22-32% slower (deeper overlaps cost Bullet more per step; the
+    # held-out files as fast), so rigid stays the default
+    contact_depth: float = 0.0
+    contact_damping_ratio: float = 0.3
     # kg, the hand's base. The hand is kinematic only at the resets of each step: within a step
     # it is a dynamic body the contacts push, so a hand as light as the Panda's (0.81 kg) is
     # pushed back by a swung 0.4 kg bottle and lets go of it, and while lifting an object of

@@ -5,8 +5,10 @@ so the object starts at ``T_world_obj = inv(T_obj_grasp)``; the object body sits
 principal frame (``ObjectModel.T_obj_com``). The hand is kinematic: every step sets its base to
 the scripted pose and velocity, and its base is heavy (``hand_mass``) so that contacts cannot
 push it within a step. Its fingers are prismatic joints, coupled like the Panda's, driven at
-``finger_speed`` under a force limit, from ``preclose_clearance`` beyond the object. The object
-is a free body without gravity, as in ACRONYM's FleX test.
+``finger_speed`` under a force limit, from ``preclose_clearance`` beyond the object. Its
+contacts are Bullet's rigid ones, or springs that let the pads sink ``contact_depth`` into the
+object under the closing force. The object is a free body without gravity, as in ACRONYM's
+FleX test.
 
 The test (``config.protocol``): close (until the fingers stop or meet), then
 
@@ -174,6 +176,12 @@ class GraspWorld:
         for link in (-1, 0, 1):
             b.changeDynamics(self.hand, link, lateralFriction=c.finger_friction,
                              spinningFriction=c.torsional_friction)
+        if c.contact_depth > 0:
+            stiffness = self.finger_force / c.contact_depth
+            damping = c.contact_damping_ratio * 2.0 * np.sqrt(stiffness * self.model.mass)
+            for link in (-1, 0, 1):
+                b.changeDynamics(self.hand, link, contactStiffness=stiffness,
+                                 contactDamping=damping)
         # a call of its own: pybullet drops the other settings of a call that sets the margin
         b.changeDynamics(self.hand, -1, collisionMargin=c.collision_margin)
 
