@@ -4,7 +4,7 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_sampler.py
     .venv/bin/python benchmarks/bench_sampler.py --ckpt runs/grasp_ebm/checkpoints/last.ckpt \\
         --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5 \\
-        [--critic runs/grasp_critic/checkpoints/last.ckpt [--critic-guidance 5]]
+        [--critic runs/grasp_critic/checkpoints/last.ckpt [--critic-guidance 0]]
 
 Timing depends on the networks' sizes and the schedule, not on their weights: without --ckpt the
 networks of configs/grasp_ebm.yaml, configs/shape_vae.yaml and configs/gripper_sdf.yaml are built
@@ -26,11 +26,12 @@ import numpy as np
 import torch
 import yaml
 
+from vsigd.grasping import CRITIC_GUIDANCE, GraspGenerator
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def default_generator():
-    from vsigd.grasping import GraspGenerator
     from vsigd.nets.grasp_energy import GraspEnergyNet
     from vsigd.nets.gripper_sdf import GripperSDFNet
     from vsigd.sampling.gropt import GrOptConfig
@@ -63,10 +64,8 @@ def seen_half(cloud: np.ndarray, camera: np.ndarray) -> np.ndarray:
 
 
 def time_generate(generator, cloud, num: int, gropt: bool, repeats: int,
-                  viewpoint=None, critic_guidance: float = 0.0) -> float:
-    options = {"gropt": gropt, "viewpoint": viewpoint}
-    if critic_guidance:
-        options["critic_guidance"] = critic_guidance
+                  viewpoint=None, critic_guidance: float = CRITIC_GUIDANCE) -> float:
+    options = {"gropt": gropt, "viewpoint": viewpoint, "critic_guidance": critic_guidance}
     generator.generate(cloud, num=num, **options)  # warm-up
     times = []
     for r in range(repeats):
@@ -83,8 +82,9 @@ def main(argv=None):
     p.add_argument("--nums", type=int, nargs="+", default=[100, 500])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--critic", help="a GraspCritic checkpoint ranking the candidates, with --ckpt")
-    p.add_argument("--critic-guidance", type=float, default=0.0, metavar="W",
-                   help="with --critic: its -log P(success) x W also in the noise-free steps")
+    p.add_argument("--critic-guidance", type=float, default=CRITIC_GUIDANCE, metavar="W",
+                   help="with --critic: its -log P(success) x W also in the noise-free steps "
+                        f"(default: the generator's, {CRITIC_GUIDANCE}; 0: ranking only)")
     p.add_argument("--oversample", type=int, default=None,
                    help="candidates per grasp kept (default: the config's or checkpoint's); "
                         "--oversample 8 times the refill's worst case, an object whose "
@@ -95,9 +95,6 @@ def main(argv=None):
                    help="a single view of the cylinder, timed with its camera as the "
                         "viewpoint (the mirror check) and without")
     args = p.parse_args(argv)
-    if args.critic_guidance and not args.critic:
-        p.error("--critic-guidance needs --critic")
-    from vsigd.grasping import GraspGenerator
 
     if args.ckpt:
         generator = GraspGenerator.from_checkpoint(args.ckpt, args.gripper_sdf,
@@ -114,7 +111,8 @@ def main(argv=None):
           f"{generator.selection.oversample} candidates per grasp "
           f"(refilled up to {generator.selection.refill_limit} where short)"
           + (", ranked by the critic" if getattr(generator, "critic", None) else "")
-          + (f", guiding with weight {args.critic_guidance}" if args.critic_guidance else ""))
+          + (f", guiding with weight {args.critic_guidance}"
+             if getattr(generator, "critic", None) else ""))
     cloud, viewpoint = cylinder_cloud(), None
     if args.view:
         viewpoint = np.array([0.5, 0.0, 0.05])
