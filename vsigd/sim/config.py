@@ -80,7 +80,7 @@ class SimConfig:
     # critical for the object's mass, a compliant contact in place of Bullet's rigid one (0).
     # Measured (docs/simulator.md, "Compliant contacts"): 4 mm at damping 0.3 agrees better
     # with FleX (training files 0.819 -> 0.835, held out 0.803 -> 0.813) but simulates the
-    # example mug and table 22-32% slower (deeper overlaps cost Bullet more per step; the
+    # example mug and table 22-32% slower (likely the deeper overlaps in Bullet's contact tests; the
     # held-out files as fast), so rigid stays the default
     contact_depth: float = 0.0
     contact_damping_ratio: float = 0.3

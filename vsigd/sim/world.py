@@ -173,15 +173,14 @@ class GraspWorld:
             linkJointTypes=[pybullet.JOINT_PRISMATIC] * 2,
             linkJointAxis=[[1, 0, 0], [-1, 0, 0]],  # joint value > 0 closes both fingers
         )
-        for link in (-1, 0, 1):
-            b.changeDynamics(self.hand, link, lateralFriction=c.finger_friction,
-                             spinningFriction=c.torsional_friction)
+        compliance = {}  # rigid contacts unless contact_depth > 0 (SimConfig)
         if c.contact_depth > 0:
             stiffness = self.finger_force / c.contact_depth
-            damping = c.contact_damping_ratio * 2.0 * np.sqrt(stiffness * self.model.mass)
-            for link in (-1, 0, 1):
-                b.changeDynamics(self.hand, link, contactStiffness=stiffness,
-                                 contactDamping=damping)
+            compliance = {"contactStiffness": stiffness, "contactDamping":
+                          c.contact_damping_ratio * 2.0 * np.sqrt(stiffness * self.model.mass)}
+        for link in (-1, 0, 1):
+            b.changeDynamics(self.hand, link, lateralFriction=c.finger_friction,
+                             spinningFriction=c.torsional_friction, **compliance)
         # a call of its own: pybullet drops the other settings of a call that sets the margin
         b.changeDynamics(self.hand, -1, collisionMargin=c.collision_margin)
 
