@@ -73,11 +73,15 @@ def test_a_verdict_does_not_depend_on_the_grasps_simulated_before_it(acronym_sub
     mesh = load_mesh(acronym_subset_root / grasps.mesh_file, grasps.scale)
     T = grasps.transforms[:4]
     sim = GraspSimulator()
-    together = sim.evaluate(mesh, T, mass=grasps.mass, friction=grasps.friction).reason
-    alone = [sim.evaluate(mesh, t[None], mass=grasps.mass, friction=grasps.friction).reason[0]
-             for t in T]
-    assert together.tolist() == alone
-    assert len(set(alone)) > 1  # held and lost grasps: the check has teeth
+    together = sim.evaluate(mesh, T, mass=grasps.mass, friction=grasps.friction)
+    alone = [sim.evaluate(mesh, t[None], mass=grasps.mass, friction=grasps.friction) for t in T]
+    assert together.reason.tolist() == [r.reason[0] for r in alone]
+    assert len(set(together.reason)) > 1  # held and lost grasps: the check has teeth
+    # not only the verdicts: the same motion to the last bit, so nothing of one grasp's
+    # contacts or velocities survives the restored state into the next
+    for name in ("object_motion_closing", "object_motion_shaking"):
+        assert np.array_equal(getattr(together, name),
+                              [getattr(r, name)[0] for r in alone], equal_nan=True)
 
 
 def test_a_grasp_that_blows_up_is_recorded_not_raised(monkeypatch):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import os
 import sys
 import tempfile
@@ -78,6 +79,8 @@ SETTLED_SPEED = 1e-3  # m/s, fingers slower than this have closed
 SETTLED_TIME = 0.05  # s the fingers must stay still before the shaking starts
 LOST_AFTER = 0.1  # s without any contact with the hand: the object is gone, stop early
 REST = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # pose, twist
+PARKED = np.eye(4)
+PARKED[0, 3] = 10.0  # m: the object between grasps, far from the hand and its contacts
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
         "z": np.array([0.0, 0.0, 1.0])}
 
@@ -115,43 +118,58 @@ class GraspWorld:
         self.finger_force = finger_force(config, model.mass)
         with _quiet(1):
             self.bullet = BulletClient(connection_mode=pybullet.DIRECT)
-        # the shapes' files are written once; every grasp reloads them into a reset engine
-        self._files = tempfile.TemporaryDirectory()
-        tmp = Path(self._files.name)
-        T_com_obj = invert(model.T_obj_com)
-        write_pieces_obj([v @ T_com_obj[:3, :3].T + T_com_obj[:3, 3] for v in pieces],
-                         tmp / "object.obj")
-        palm, left, right = gripper.gripper_meshes(gripper.MAX_OPENING)
-        write_pieces_obj(slabs(palm, PALM_SLABS), tmp / "palm.obj")
         self._fingers = []  # (hull vertices about the origin, origin) of each finger
+        palm, left, right = gripper.gripper_meshes(gripper.MAX_OPENING)
         for finger in (left, right):
             origin = finger.vertices.mean(axis=0)
             self._fingers.append((rounded_hull(finger.vertices - origin, config.finger_edge_radius,
                                                LINK_MARGIN).tolist(), origin.tolist()))
         self.motion = self._hand_motion() if config.protocol == "shake" else []
         self.lift_profile = self._lift_profile() if config.protocol == "lift" else []
+        with tempfile.TemporaryDirectory() as name:  # the shapes' files, loaded once
+            tmp = Path(name)
+            T_com_obj = invert(model.T_obj_com)
+            write_pieces_obj([v @ T_com_obj[:3, :3].T + T_com_obj[:3, 3] for v in pieces],
+                             tmp / "object.obj")
+            write_pieces_obj(slabs(palm, PALM_SLABS), tmp / "palm.obj")
+            self._build_engine(tmp)
 
-    def _reset_engine(self):
-        """An empty engine with the hand and the object's shape, as a new world has. Bullet
-        keeps state across bodies that fresh bodies and a fresh coupling do not clear: a
-        reused world changed some borderline verdicts with the grasps run before them
-        (docs/simulator.md, "Determinism and parallelism"), so every grasp starts from here
-        and its verdict depends on the grasp alone."""
+    def _build_engine(self, tmp: Path):
+        """The engine with the hand, its coupling and motors, and the object parked away from
+        it, saved as the state every grasp starts from (``_restore``)."""
         b, c = self.bullet, self.config
-        b.resetSimulation()
         b.setGravity(0, 0, 0)
         b.setPhysicsEngineParameter(fixedTimeStep=c.time_step,
                                     numSolverIterations=c.solver_iterations,
                                     contactBreakingThreshold=CONTACT_BREAKING,
                                     deterministicOverlappingPairs=1)
-        tmp = Path(self._files.name)
-        self.object_shape = b.createCollisionShape(pybullet.GEOM_MESH,
-                                                   fileName=str(tmp / "object.obj"))
         self._build_hand(tmp)
+        self._spawn_object(tmp, PARKED)
+        # the Panda's fingers are coupled (its URDF's mimic joint); free fingers let the pinched
+        # object drift with both of them along the closing axis
+        self.gear = b.createConstraint(self.hand, 0, self.hand, 1, pybullet.JOINT_GEAR,
+                                       [1, 0, 0], [0, 0, 0], [0, 0, 0])
+        b.changeConstraint(self.gear, gearRatio=-1, erp=0.2, maxForce=GEAR_FORCE)
+        self._reset_hand()
+        self._saved = b.saveState()
+
+    def _restore(self):
+        """Back to the saved state, so that a verdict depends on the grasp alone. Bullet keeps
+        state across bodies that fresh bodies and a fresh coupling do not clear: a reused world
+        changed some borderline verdicts with the grasps run before them; loading the hand and
+        the object's ~400 convex pieces into a reset engine for every grasp cost a quarter of
+        the time (docs/simulator.md, "Determinism and parallelism"). The collision pass with
+        the object parked drops the last grasp's contacts before the state is restored."""
+        b = self.bullet
+        self._place_object(PARKED)
+        self._set_hand(*REST)
+        for j in (0, 1):  # finite joints even after a grasp that blew up
+            b.resetJointState(self.hand, j, 0.0, 0.0)
+        b.performCollisionDetection()
+        b.restoreState(self._saved)
 
     def close(self):
         self.bullet.disconnect()
-        self._files.cleanup()
 
     # --- bodies ---------------------------------------------------------------------------
     def _build_hand(self, tmp: Path):
@@ -185,32 +203,33 @@ class GraspWorld:
         b.changeDynamics(self.hand, -1, collisionMargin=c.collision_margin)
 
     def _reset_hand(self, stroke: float = 0.0):
-        """Open the hand at the identity, each finger ``stroke`` m closed from fully open, and
-        couple the fingers."""
+        """Open the hand at the identity, each finger ``stroke`` m closed from fully open, its
+        motors closing."""
         b, c = self.bullet, self.config
         self._set_hand(*REST)
         b.setPhysicsEngineParameter(numSubSteps=0)  # the closing: one Bullet step a time step
         for j in (0, 1):
             b.resetJointState(self.hand, j, stroke, 0.0)
-        # the Panda's fingers are coupled (its URDF's mimic joint); free fingers let the pinched
-        # object drift with both of them along the closing axis
-        self.gear = b.createConstraint(self.hand, 0, self.hand, 1, pybullet.JOINT_GEAR,
-                                       [1, 0, 0], [0, 0, 0], [0, 0, 0])
-        b.changeConstraint(self.gear, gearRatio=-1, erp=0.2, maxForce=GEAR_FORCE)
-        for j in (0, 1):
             b.setJointMotorControl2(self.hand, j, pybullet.VELOCITY_CONTROL,
                                     targetVelocity=c.finger_speed, force=self.finger_force)
 
-    def _spawn_object(self, T_world_obj: np.ndarray):
+    def _spawn_object(self, tmp: Path, T_world_obj: np.ndarray):
         b, m = self.bullet, self.model
+        shape = b.createCollisionShape(pybullet.GEOM_MESH, fileName=str(tmp / "object.obj"))
         T = T_world_obj @ m.T_obj_com
-        self.object = b.createMultiBody(baseMass=m.mass, baseCollisionShapeIndex=self.object_shape,
+        self.object = b.createMultiBody(baseMass=m.mass, baseCollisionShapeIndex=shape,
                                         basePosition=T[:3, 3].tolist(),
                                         baseOrientation=_quat(T[:3, :3]))
         b.changeDynamics(self.object, -1, lateralFriction=m.friction,
                          localInertiaDiagonal=m.inertia_diagonal.tolist(),
                          linearDamping=0.0, angularDamping=0.0)
         b.changeDynamics(self.object, -1, collisionMargin=self.config.collision_margin)
+
+    def _place_object(self, T_world_obj: np.ndarray):
+        T = T_world_obj @ self.model.T_obj_com
+        self.bullet.resetBasePositionAndOrientation(self.object, T[:3, 3].tolist(),
+                                                    _quat(T[:3, :3]))
+        self.bullet.resetBaseVelocity(self.object, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
     # --- state ----------------------------------------------------------------------------
     def _object_pose(self) -> np.ndarray:
@@ -234,8 +253,8 @@ class GraspWorld:
 
     def _blown_up(self) -> bool:
         v, w = self.bullet.getBaseVelocity(self.object)
-        speed = float(np.linalg.norm(v))
-        return not (np.isfinite(speed) and np.isfinite(w).all()) or \
+        speed = math.hypot(*v)  # plain floats: numpy's per-call cost is felt at every step
+        return not (math.isfinite(speed) and all(map(math.isfinite, w))) or \
             speed > self.config.blow_up_speed
 
     def _untouched(self) -> bool:
@@ -303,10 +322,10 @@ class GraspWorld:
         stroke = 0.0  # per finger, from fully open
         if np.isfinite(reach):
             stroke = max(0.0, gripper.MAX_OPENING / 2 - reach - c.preclose_clearance)
-        self._reset_engine()
+        self._restore()
         self._reset_hand(stroke)
         T_world_obj = invert(T_obj_grasp)
-        self._spawn_object(T_world_obj)
+        self._place_object(T_world_obj)
         start = self._object_pose()
         steps, still = 0, 0
         for _ in range(int(round(c.close_time / c.time_step))):
