@@ -7,8 +7,9 @@
 Per object: the mesh is checked and its convex pieces come from the disk cache (or are built
 once). The grasps are cut into fixed blocks; a worker takes a block, settles on the exact mesh
 what needs no physics (initial collision, nothing between the fingers) and simulates the rest
-in a fresh pybullet world. Fixed blocks and fresh worlds make the verdicts independent of the
-number of workers.
+in the worker's pybullet world, built once per object, where every grasp starts from the same
+saved state (vsigd.sim.world). Fixed blocks and that state make the verdicts independent of the
+number of workers and of the order of the grasps.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ REASONS = ("success", "initial_collision", "empty", "slipped", "lost_shaking", "
 # the reasons each protocol can give, the keys of SimResult.counts()
 PROTOCOL_REASONS = {"shake": tuple(r for r in REASONS if r != "dropped"),
                     "lift": tuple(r for r in REASONS if r != "lost_shaking")}
-BLOCK = 32  # grasps per fresh world: building one is cheap next to 32 grasps
+BLOCK = 32  # grasps a worker takes at a time: small enough to share an object's grasps out
 
 
 @dataclass
@@ -69,10 +70,27 @@ _worker: dict = {}
 
 
 def _start_worker(model: ObjectModel, pieces: list, config: SimConfig) -> None:
+    _close_world()
     _worker.clear()
     _worker.update(model=model, pieces=pieces, config=config,
                    precheck=Precheck(model.mesh, config.surface_sample_spacing,
                                      config.penetration_tolerance))
+
+
+def _world() -> GraspWorld:
+    """The worker's world, built on its first simulated grasp (an object whose grasps all
+    settle without physics builds none): one per block of 32, each writing and loading the
+    object's convex pieces again, slowed the example mug by about a tenth (docs/benchmarks.md,
+    "Grasp simulator")."""
+    if "world" not in _worker:
+        _worker["world"] = GraspWorld(_worker["model"], _worker["pieces"], _worker["config"])
+    return _worker["world"]
+
+
+def _close_world() -> None:
+    world = _worker.pop("world", None)
+    if world is not None:
+        world.close()
 
 
 def _run_block(grasps: np.ndarray) -> tuple[list, float]:
@@ -82,22 +100,15 @@ def _run_block(grasps: np.ndarray) -> tuple[list, float]:
     collides, between, reach = _worker["precheck"].run(grasps)
     precheck_s = time.perf_counter() - start
     nan = float("nan")
-    verdicts, world = [], None
-    try:
-        for T, collide, count, near in zip(grasps, collides, between, reach, strict=True):
-            if collide:
-                verdicts.append(("initial_collision", False, nan, nan))
-            elif count == 0:
-                verdicts.append(("empty", False, nan, nan))  # closing on nothing
-            else:
-                if world is None:
-                    world = GraspWorld(_worker["model"], _worker["pieces"], _worker["config"])
-                o = world.safe_run(T, near)
-                verdicts.append((o.reason, True, o.object_motion_closing,
-                                 o.object_motion_shaking))
-    finally:
-        if world is not None:
-            world.close()
+    verdicts = []
+    for T, collide, count, near in zip(grasps, collides, between, reach, strict=True):
+        if collide:
+            verdicts.append(("initial_collision", False, nan, nan))
+        elif count == 0:
+            verdicts.append(("empty", False, nan, nan))  # closing on nothing
+        else:
+            o = _world().safe_run(T, near)
+            verdicts.append((o.reason, True, o.object_motion_closing, o.object_motion_shaking))
     return verdicts, precheck_s
 
 
@@ -151,10 +162,13 @@ class GraspSimulator:
         try:
             if workers == 1 or len(blocks) <= 1:
                 _start_worker(model, pieces, self.config)
-                for idx in blocks:
-                    out = _run_block(T[idx])
-                    bar.update(len(idx))
-                    yield out
+                try:
+                    for idx in blocks:
+                        out = _run_block(T[idx])
+                        bar.update(len(idx))
+                        yield out
+                finally:
+                    _close_world()  # the pool's workers close theirs as they exit
                 return
             # fork where there is one: workers start in milliseconds and calling scripts need
             # no ``if __name__ == "__main__"`` guard
