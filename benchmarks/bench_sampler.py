@@ -110,8 +110,7 @@ def main(argv=None):
           f"{s.evaluations} energy gradients per candidate, "
           f"{generator.selection.oversample} candidates per grasp "
           f"(refilled up to {generator.selection.refill_limit} where short)"
-          + (", ranked by the critic" if getattr(generator, "critic", None) else "")
-          + (f", guiding with weight {args.critic_guidance}"
+          + (f", ranked by the critic, guiding with weight {args.critic_guidance}"
              if getattr(generator, "critic", None) else ""))
     cloud, viewpoint = cylinder_cloud(), None
     if args.view:

@@ -216,20 +216,23 @@ class GraspWorld:
     def _spawn_object(self, tmp: Path, T_world_obj: np.ndarray):
         b, m = self.bullet, self.model
         shape = b.createCollisionShape(pybullet.GEOM_MESH, fileName=str(tmp / "object.obj"))
-        T = T_world_obj @ m.T_obj_com
+        position, orientation = self._body_pose(T_world_obj)
         self.object = b.createMultiBody(baseMass=m.mass, baseCollisionShapeIndex=shape,
-                                        basePosition=T[:3, 3].tolist(),
-                                        baseOrientation=_quat(T[:3, :3]))
+                                        basePosition=position, baseOrientation=orientation)
         b.changeDynamics(self.object, -1, lateralFriction=m.friction,
                          localInertiaDiagonal=m.inertia_diagonal.tolist(),
                          linearDamping=0.0, angularDamping=0.0)
         b.changeDynamics(self.object, -1, collisionMargin=self.config.collision_margin)
 
     def _place_object(self, T_world_obj: np.ndarray):
-        T = T_world_obj @ self.model.T_obj_com
-        self.bullet.resetBasePositionAndOrientation(self.object, T[:3, 3].tolist(),
-                                                    _quat(T[:3, :3]))
+        self.bullet.resetBasePositionAndOrientation(self.object, *self._body_pose(T_world_obj))
         self.bullet.resetBaseVelocity(self.object, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+    def _body_pose(self, T_world_obj: np.ndarray) -> tuple[list, list]:
+        """The object body's (position, quaternion) for the object frame at ``T_world_obj``:
+        the body sits in the object's principal frame."""
+        T = T_world_obj @ self.model.T_obj_com
+        return T[:3, 3].tolist(), _quat(T[:3, :3])
 
     # --- state ----------------------------------------------------------------------------
     def _object_pose(self) -> np.ndarray:
