@@ -26,6 +26,7 @@ import numpy as np
 import torch
 import yaml
 
+from vsigd.commands.settings import key_value_settings
 from vsigd.grasping import CRITIC_GUIDANCE, GraspGenerator
 
 REPO = Path(__file__).resolve().parents[1]
@@ -91,6 +92,9 @@ def main(argv=None):
                         "candidates are all short of feasible")
     p.add_argument("--max-oversample", type=int, default=None,
                    help="with --oversample: refill up to this many per grasp (default: none)")
+    p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
+                   help="sampler settings over the checkpoint's, as on evaluate, e.g. "
+                        "prune_sigma=0.16,prune_keep=0.5")
     p.add_argument("--view", action="store_true",
                    help="a single view of the cylinder, timed with its camera as the "
                         "viewpoint (the mirror check) and without")
@@ -98,9 +102,11 @@ def main(argv=None):
 
     if args.ckpt:
         generator = GraspGenerator.from_checkpoint(args.ckpt, args.gripper_sdf,
-                                                   critic=args.critic)
+                                                   critic=args.critic, sampler=args.sampler)
     else:
         generator = default_generator()
+        if args.sampler:
+            generator.sampler = dataclasses.replace(generator.sampler, **args.sampler)
     if args.oversample:
         generator.selection = dataclasses.replace(generator.selection, oversample=args.oversample,
                                                   max_oversample=args.max_oversample)
@@ -110,6 +116,8 @@ def main(argv=None):
           f"{s.evaluations} energy gradients per candidate, "
           f"{generator.selection.oversample} candidates per grasp "
           f"(refilled up to {generator.selection.refill_limit} where short)"
+          + (f", the best {s.prune_keep:g} kept from sigma {s.prune_sigma:g}"
+             if s.prune_sigma is not None else "")
           + (f", ranked by the critic, guiding with weight {args.critic_guidance}"
              if getattr(generator, "critic", None) else ""))
     cloud, viewpoint = cylinder_cloud(), None

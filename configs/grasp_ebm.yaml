@@ -77,6 +77,13 @@ model:
       final_steps: 10
       final_step_scale: 2.0  # one step lands on a Gaussian's mean; GrOpt's costs move 4x as far as at 0.5
       max_step: 0.5
+      # pruning, an option for speed (vsigd.sampling.langevin): from the first step at
+      # sigma <= prune_sigma only the better prune_keep of the candidates (feasible first)
+      # go on. prune_sigma=0.16 samples 25-35% faster but cost 1 point on the ACRONYM
+      # validation split at 1024 points and 2-3 on single views (docs/results.md, "Pruning
+      # the candidates"), so off by default
+      prune_sigma: null
+      prune_keep: 0.5
     selection:  # vsigd.sampling.selection: sample 4x, keep what the cloud does not rule out
       # 4 candidates per grasp returned rather than 2, chosen on the ACRONYM validation split:
       # SR 0.744 -> 0.777 at 1024 points, 0.582 -> 0.623 on single views, ranked by the critic

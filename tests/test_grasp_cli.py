@@ -48,16 +48,18 @@ def test_grasp_command_writes_grasps_energies_and_config(tiny_grasp_ebm_ckpt,
     assert not list(tmp_path.glob(".*.tmp")) and not list(tmp_path.glob(".grasps*"))
 
 
-def test_grasp_command_takes_the_selection_and_its_refill(tiny_grasp_ebm_ckpt, clouds, tmp_path):
+def test_grasp_command_takes_the_selection_its_refill_and_sampler_settings(tiny_grasp_ebm_ckpt,
+                                                                          clouds, tmp_path):
     cloud_file = tmp_path / "cloud.npy"
     np.save(cloud_file, clouds[0])
     out = tmp_path / "grasps.npz"
     assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num", "6", "--oversample", "2",
-                  "--max-oversample", "4") == 0
+                  "--max-oversample", "4", "--sampler", "prune_sigma=0.16,prune_keep=0.5") == 0
     with np.load(out) as data:
         assert data["grasps"].shape == (6, 4, 4)
-        selection = json.loads(str(data["config"]))["selection"]
-    assert selection["oversample"] == 2 and selection["max_oversample"] == 4
+        config = json.loads(str(data["config"]))
+    assert config["selection"]["oversample"] == 2 and config["selection"]["max_oversample"] == 4
+    assert config["sampler"]["prune_sigma"] == 0.16 and config["sampler"]["prune_keep"] == 0.5
 
 
 def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp_path, capsys):
@@ -152,6 +154,7 @@ def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_v
          "max_oversample must be an integer of at least oversample (4)"),
         (tiny_grasp_ebm_ckpt, good, ["--viewpoint", "0,0,nan"], "viewpoint: expected the "
          "camera centre as 3 finite numbers"),
+        (tiny_grasp_ebm_ckpt, good, ["--sampler", "prune_sigm=0.16"], "prune_sigm"),  # a typo
     ]
     for ckpt, cloud, extra, message in cases:
         assert _grasp(ckpt, cloud, out, *extra) == 1, message

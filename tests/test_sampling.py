@@ -225,6 +225,36 @@ def test_sampler_settings_are_checked_and_counted():
         LangevinConfig(steps_per_level=-1)
     with pytest.raises(ValueError, match="nearest"):
         GrOptConfig(nearest=0)
+    with pytest.raises(ValueError, match="prune_sigma"):
+        LangevinConfig(prune_sigma=0.0)
+    with pytest.raises(ValueError, match="prune_keep"):
+        LangevinConfig(prune_sigma=0.1, prune_keep=1.5)
+    pruned = LangevinConfig(prune_sigma=0.1, prune_keep=0.375)
+    assert [pruned.kept(400, 100), pruned.kept(200, 100), pruned.kept(50, 100)] == [150, 100, 50]
+    assert LangevinConfig().kept(400, 100) == 400  # no pruning by default
+
+
+def test_pruning_keeps_each_objects_lowest_energy_candidates():
+    """At the prune level each object keeps its candidates of lowest energy, in their order,
+    and those move as they would have without pruning (noise off: the same poses)."""
+    g = torch.Generator().manual_seed(0)
+    directions = torch.nn.functional.normalize(torch.randn(2, 8, 3, generator=g), dim=-1)
+    radii = torch.rand(2, 8, generator=g) * 0.04 + 0.01
+    T = torch.eye(4).repeat(2, 8, 1, 1)
+    T[..., :3, 3] = directions * radii[..., None]
+
+    def energy(H, sigma):  # a bowl about the origin: every pose drifts straight to it
+        return (H[..., :3, 3] ** 2).sum(-1) * 100
+
+    config = LangevinConfig(num_levels=4, noise_scale=0.0, final_steps=3)
+    full, _ = langevin_sample(energy, T, config, S)
+    pruned, final = langevin_sample(energy, T, LangevinConfig(
+        num_levels=4, noise_scale=0.0, final_steps=3, prune_sigma=config.sigmas[1]), S, keep=3)
+    assert pruned.shape == (2, 3, 4, 4) and final.shape == (2, 3)
+    lowest = radii.argsort(dim=1)[:, :3].sort(dim=1).values  # pruned after level 0's steps,
+    # which keep the order of the radii (a uniform contraction)
+    for b in range(2):
+        torch.testing.assert_close(pruned[b], full[b, lowest[b]])
 
 
 def test_oracle_energy_drives_prior_samples_to_its_modes():

@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch
 import trimesh
 
 from vsigd.geometry import gripper
@@ -110,7 +109,7 @@ class _CountingFlat:
 
     def condition(self, clouds, norms, rng, device):
         self.draws.append(len(clouds))
-        return lambda T, sigma: torch.zeros(T.shape[:2])
+        return lambda T, sigma: 0 * T[..., 0, 0]  # zero, with a score for a sampler step
 
 
 def test_refill_draws_more_for_the_objects_short_of_feasible_grasps_only(cube_cloud):
@@ -161,3 +160,43 @@ def test_collision_clouds_veto_grasps_into_the_side_the_model_does_not_see(cube_
     with pytest.raises(ValueError, match="collision_clouds: expected one cloud per object"):
         sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection,
                       collision_clouds=[cube_cloud, cube_cloud])
+
+
+def test_a_pruning_sampler_refills_by_the_candidates_drawn_from_the_prior(cube_cloud):
+    """Pruning returns fewer candidates than were drawn; the refill doubles what was drawn,
+    so an object short of feasible grasps still stops at max_oversample x the grasps asked."""
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.langevin import LangevinConfig
+
+    pruning = LangevinConfig(num_levels=1, steps_per_level=1, final_steps=0,
+                             prune_sigma=LangevinConfig().sigma_max, prune_keep=0.5)
+    model = _CountingFlat()
+    grasps, _ = sample_grasps(model, [cube_cloud], 8, pruning, 8.0,
+                              selection=SelectionConfig(oversample=2, max_oversample=8))
+    assert grasps.shape == (1, 8, 4, 4)
+    assert model.draws == [1, 1, 1]  # 16 drawn, then 16 and 32 more: 64 = 8 x 8
+
+
+class _FarthestFirst:
+    """An energy lowest for the hands farthest from the object (which hold nothing)."""
+
+    def condition(self, clouds, norms, rng, device):
+        return lambda T, sigma: -T[..., :3, 3].norm(dim=-1)
+
+
+def test_pruning_under_selection_keeps_the_feasible_candidates_first(cube_cloud):
+    """An energy that prefers empty hands would prune away the few prior draws that hold the
+    cube; kept feasible first, the pruned sampler returns as many feasible grasps as the
+    unpruned one (steps too short to move the poses: only the pruning differs)."""
+    from vsigd.sampling.grasp_sampler import sample_grasps
+    from vsigd.sampling.langevin import LangevinConfig
+
+    still = dict(num_levels=1, steps_per_level=1, final_steps=0, noise_scale=0.0, max_step=1e-9)
+    selection = SelectionConfig(oversample=8)
+    counts = []
+    for prune in (None, LangevinConfig().sigma_max):
+        sampler = LangevinConfig(**still, prune_sigma=prune, prune_keep=0.5)
+        grasps, _ = sample_grasps(_FarthestFirst(), [cube_cloud], 8, sampler, 8.0,
+                                  selection=selection)
+        counts.append(int(feasible(cube_cloud, grasps[0], selection).sum()))
+    assert counts[0] > 0 and counts[1] == counts[0], counts

@@ -25,6 +25,8 @@ import sys
 import time
 from pathlib import Path
 
+from vsigd.commands.settings import key_value_settings
+
 
 def _int_list(text: str) -> list[int]:
     if text.strip().lower() == "none":  # --num-points none: the views alone
@@ -37,25 +39,6 @@ def _int_list(text: str) -> list[int]:
     if not values or min(values) <= 0:
         raise argparse.ArgumentTypeError(f"expected positive integers, got {text!r}")
     return values
-
-
-def _settings(text: str) -> dict:
-    """``a=1,b=0.5,c=false`` -> {"a": 1, "b": 0.5, "c": False} (numbers as int or float,
-    true / false as booleans)."""
-    out = {}
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise argparse.ArgumentTypeError(f"expected KEY=VALUE pairs, got {item!r}")
-        if value.lower() in ("true", "false"):
-            out[key] = value.lower() == "true"
-            continue
-        try:
-            out[key] = int(value) if value.lstrip("-").isdigit() else float(value)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{key}: expected a number or true/false, got "
-                                             f"{value!r}") from None
-    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -107,11 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "--sim-set time_step=0.0041666667 (vsigd.sim.config.SimConfig)")
     p.add_argument("--render-objects", type=int, default=8,
                    help="objects drawn with their grasps per method (default 8)")
-    p.add_argument("--sampler", type=_settings, default=None, metavar="KEY=VALUE,...",
+    p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
                    help="sampler settings over the checkpoint's, e.g. "
                         "sigma_min=0.01,final_steps=20 "
                         "(vsigd.sampling.langevin.LangevinConfig)")
-    p.add_argument("--gropt-settings", type=_settings, default=None, metavar="KEY=VALUE,...",
+    p.add_argument("--gropt-settings", type=key_value_settings, default=None,
+                   metavar="KEY=VALUE,...",
                    help="GrOpt settings over the checkpoint's, e.g. gamma_pinch=0 or "
                         "far_side=false (vsigd.sampling.gropt.GrOptConfig)")
     p.add_argument("--oversample", type=int, default=None,

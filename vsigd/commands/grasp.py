@@ -52,6 +52,8 @@ import sys
 
 import numpy as np
 
+from vsigd.commands.settings import key_value_settings
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vsigd grasp", description=__doc__,
@@ -126,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="refill: an object with fewer feasible candidates than grasps asked for "
                         "samples more, up to this many per grasp (vsigd.sampling.selection; "
                         "default: the checkpoint's)")
+    p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
+                   help="sampler settings over the checkpoint's, e.g. prune_sigma=0.16 (faster, "
+                        "at some SR: docs/results.md, 'Pruning the candidates'); "
+                        "vsigd.sampling.langevin.LangevinConfig")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=None,
@@ -274,7 +280,7 @@ def main(argv=None) -> int:
             extra["viewpoint"] = viewpoint
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            selection=selection_override(args.oversample, args.max_oversample,
+            sampler=args.sampler, selection=selection_override(args.oversample, args.max_oversample,
                                          args.critic_gate),
             critic=args.critic)
         if inputs is None:

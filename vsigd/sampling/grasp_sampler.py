@@ -84,12 +84,16 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
                         for c, f in zip(clouds, fars, strict=True)]
 
     def draw(indices, count, round_seed, start=None):
+        # with selection, the sampler's pruning keeps feasible candidates first, as the end does
+        checks = None if selection.oversample == 1 else [
+            lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i]) for i in indices]
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
                            progress, critic_guidance, start,
-                           [gropt_clouds[i] for i in indices])
+                           [gropt_clouds[i] for i in indices], sampler.kept(count, num), checks)
 
-    T, energy, cost = draw(range(len(clouds)), num * selection.oversample, seed, initial)
+    first = num * selection.oversample if initial is None else initial.shape[1]
+    T, energy, cost = draw(range(len(clouds)), first, seed, initial)
     candidates = [[t] for t in T]
     energies = [[e] for e in energy]
     costs = [[c] for c in cost] if cost is not None else None
@@ -98,8 +102,9 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     else:
         ok = [feasible(c, t, selection, f) for c, t, f in zip(checked, T, fars, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
-    # what they have) until they have enough or reach ``max_oversample`` x ``num``
-    drawn, limit, round_seed = T.shape[1], num * selection.refill_limit, seed
+    # what they have) until they have enough or reach ``max_oversample`` x ``num`` (counted
+    # as drawn from the prior: with the sampler's pruning, fewer come back)
+    drawn, limit, round_seed = first, num * selection.refill_limit, seed
     while initial is None and drawn < limit:
         short = [b for b, o in enumerate(ok) if o.sum() < num]
         if not short:
@@ -128,11 +133,15 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
                 translation_scale: float, gripper_sdf, gropt: GrOptConfig | None, critic,
                 seed: int, device, progress: bool, critic_guidance: float,
-                initial: np.ndarray | None = None, gropt_clouds: list[np.ndarray] | None = None):
-    """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, count, 4, 4), final
-    energies (B, count) (+ GrOpt's cost), the critic's -log P(success) (B, count) or None
-    without a critic); ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps
-    each); ``gropt_clouds``: the points GrOpt's costs see (default: the clouds)."""
+                initial: np.ndarray | None = None, gropt_clouds: list[np.ndarray] | None = None,
+                keep: int | None = None, checks=None):
+    """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, K, 4, 4), final
+    energies (B, K) (+ GrOpt's cost), the critic's -log P(success) (B, K) or None without a
+    critic), K = ``keep`` where the sampler prunes (vsigd.sampling.langevin), else ``count``;
+    ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps each);
+    ``gropt_clouds``: the points GrOpt's costs see (default: the clouds); ``checks``: per
+    cloud, the selection's feasibility of grasps (M, 4, 4) T_obj_grasp, by which the pruning
+    keeps feasible candidates first (None: by energy alone)."""
     rng = np.random.default_rng(seed)
     gropt_clouds = clouds if gropt_clouds is None else gropt_clouds
     generator = torch.Generator().manual_seed(seed)
@@ -159,11 +168,27 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
         costs.append(lambda T: gropt_cost(T, points_ctr))
     final_cost = (lambda T: sum(c(T) for c in costs)) if costs else None
 
+    prune_key = None
+    if checks is not None:
+        def prune_key(T, energy):  # feasible first, each group by energy
+            T_obj = _object_frame(T, norms)
+            ok = torch.as_tensor(np.stack([check(t) for check, t in zip(checks, T_obj,
+                                                                         strict=True)]),
+                                 device=energy.device)
+            spread = energy.amax(1, keepdim=True) - energy.amin(1, keepdim=True) + 1
+            return energy + spread * ~ok
+
     T, score = langevin_sample(energy_fn, T0, sampler, translation_scale, final_cost,
-                               generator, progress)
-    T = T.double().cpu().numpy()
+                               generator, progress, keep, prune_key)
+    T = _object_frame(T, norms)
     score = score.double().cpu().numpy()
-    for b, n in enumerate(norms):
-        T[b, :, :3, 3] += n.center
     cost = -critic.log_prob(clouds, T) if critic is not None else None
     return T, score, cost
+
+
+def _object_frame(T_ctr_grasp: torch.Tensor, norms) -> np.ndarray:
+    """Poses (B, N, 4, 4) in each cloud's centred frame -> T_obj_grasp in its own frame."""
+    T = T_ctr_grasp.double().cpu().numpy()
+    for b, n in enumerate(norms):
+        T[b, :, :3, 3] += n.center
+    return T

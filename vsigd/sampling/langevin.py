@@ -14,6 +14,13 @@ features are computed once, by whoever builds ``energy_fn``.
 alpha_k proportional to sigma_k is NCSN's rule (Song & Ermon, 2019): on a Gaussian of std sigma
 a step moves a fraction step_scale / 2 of the way to the mean and the chain's stationary std is
 sigma / sqrt(1 - step_scale / 4), so 0.5-1 mixes in a few steps and stays within 15% of sigma.
+
+Pruning (``prune_sigma``, an option for speed): at the first step whose level is at most
+prune_sigma, each object keeps only its ``keep`` candidates of lowest energy at that step (the
+energy that step computes anyway; the sampler's selection passes a key that puts the feasible
+ones first) and the later steps move those alone. Candidates evolve independently, so the kept
+ones follow the same dynamics as without pruning; what is lost is the chance that a candidate
+poor at that level ends best (its cost in SR: docs/results.md, "Pruning the candidates").
 """
 
 from __future__ import annotations
@@ -48,6 +55,9 @@ class LangevinConfig:
     # four times as far per step as at the noisy steps' 0.5
     max_step: float = 0.5  # largest drift per step (scaled units): the prior's samples start
     # far from any data the network has seen, where its score can be arbitrarily large
+    prune_sigma: float | None = None  # keep the best prune_keep of the candidates from the
+    # first step at this level or below (None: all candidates run every step)
+    prune_keep: float = 0.5  # the fraction kept (of at least the grasps asked for)
 
     def __post_init__(self):
         if not 0 < self.sigma_min <= self.sigma_max:
@@ -58,6 +68,12 @@ class LangevinConfig:
         for name in ("steps_per_level", "final_steps"):  # 0 noisy steps: refine given poses
             if getattr(self, name) < 0:
                 raise ValueError(f"sampler: {name} must be >= 0, got {getattr(self, name)}")
+        if self.prune_sigma is not None and not self.prune_sigma > 0:
+            raise ValueError(f"sampler: prune_sigma must be positive or null (no pruning), "
+                             f"got {self.prune_sigma}")
+        if not 0 < self.prune_keep <= 1:
+            raise ValueError(f"sampler: prune_keep must be in (0, 1] (the fraction of the "
+                             f"candidates kept), got {self.prune_keep}")
         if self.noise_scale < 0:
             raise ValueError(f"sampler: noise_scale must be >= 0, got {self.noise_scale}")
         for name in ("step_scale", "final_step_scale", "max_step"):
@@ -71,6 +87,13 @@ class LangevinConfig:
             return [self.sigma_max]
         ratio = (self.sigma_min / self.sigma_max) ** (1 / (self.num_levels - 1))
         return [self.sigma_max * ratio**k for k in range(self.num_levels)]
+
+    def kept(self, candidates: int, at_least: int) -> int:
+        """Candidates per object left after pruning ``candidates``: the prune_keep fraction,
+        never fewer than ``at_least`` (the grasps asked for) nor more than there are."""
+        if self.prune_sigma is None:
+            return candidates
+        return min(candidates, max(at_least, math.ceil(self.prune_keep * candidates)))
 
     @property
     def evaluations(self) -> int:
@@ -90,6 +113,14 @@ def sample_prior(num_objects: int, num: int, radius: torch.Tensor,
     return se3.from_rotation_translation(R, t)
 
 
+def _keep_lowest(key: torch.Tensor, keep: int, *tensors: torch.Tensor):
+    """Each object's ``keep`` candidates of lowest ``key`` (B, N): the tensors (B, N, ...)
+    indexed alike, in the candidates' original order."""
+    index = key.topk(keep, dim=1, largest=False).indices.sort(dim=1).values
+    return [torch.gather(t, 1, index.view(*index.shape, *[1] * (t.dim() - 2)).expand(
+        *index.shape, *t.shape[2:])) for t in tensors]
+
+
 def _clip(drift: torch.Tensor, max_norm: float) -> torch.Tensor:
     norm = drift.norm(dim=-1, keepdim=True)
     return drift * torch.clamp(max_norm / (norm + 1e-12), max=1.0)
@@ -98,35 +129,42 @@ def _clip(drift: torch.Tensor, max_norm: float) -> torch.Tensor:
 @torch.no_grad()
 def langevin_sample(energy_fn, T: torch.Tensor, config: LangevinConfig, translation_scale: float,
                     final_cost=None, generator: torch.Generator | None = None,
-                    progress: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+                    progress: bool = False, keep: int | None = None, prune_key=None
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
     """Run the sampler from initial poses ``T`` (B, N, 4, 4).
 
     ``energy_fn(T, sigma) -> (B, N)``; ``final_cost(T) -> (B, N)`` (e.g. GrOpt) joins the
     energy in the noise-free steps. Returns (T (B, N, 4, 4), the objective the noise-free steps
     descend at the end: energy at sigma_min, plus the final cost when given (B, N)), so that a
-    ranking by it ranks by what was optimised.
+    ranking by it ranks by what was optimised. With ``config.prune_sigma``, ``keep`` (default
+    ``config.kept(N, 1)``) candidates per object come back (the module's note): those lowest
+    in energy, or in ``prune_key(T, energy) -> (B, N)`` when given.
     """
     from tqdm.auto import tqdm
 
     steps = [(s, True) for s in config.sigmas for _ in range(config.steps_per_level)]
     steps += [(config.sigma_min, False)] * config.final_steps
+    keep = config.kept(T.shape[1], 1) if keep is None else keep
+    prune = config.prune_sigma is not None and keep < T.shape[1]
+
+    def objective(H, sigma, noisy):  # the noise-free steps descend GrOpt's costs too
+        e = energy_fn(H, sigma)
+        return e if noisy or final_cost is None else e + final_cost(H)
+
     for sigma, noisy in tqdm(steps, desc="langevin", disable=not progress, leave=False):
+        score, energy = lie_score(lambda H, s=sigma, n=noisy: objective(H, s, n), T,
+                                  translation_scale)
+        if prune and sigma <= config.prune_sigma:
+            energy = energy.detach()
+            key = energy if prune_key is None else prune_key(T, energy)
+            T, score = _keep_lowest(key, keep, T, score)
+            prune = False
         if noisy:
             alpha = math.sqrt(config.step_scale) * sigma
-            score, _ = lie_score(lambda H, s=sigma: energy_fn(H, s), T, translation_scale)
             z = torch.randn(score.shape, generator=generator, dtype=score.dtype).to(score.device)
             delta = _clip(0.5 * alpha**2 * score, config.max_step) + config.noise_scale * alpha * z
         else:
             alpha2 = config.final_step_scale * sigma**2
-
-            def total(H, s=sigma):
-                e = energy_fn(H, s)
-                return e if final_cost is None else e + final_cost(H)
-
-            score, _ = lie_score(total, T, translation_scale)
             delta = _clip(0.5 * alpha2 * score, config.max_step)
         T = apply_twist(delta, T, translation_scale)
-    energy = energy_fn(T, config.sigma_min)
-    if final_cost is not None:
-        energy = energy + final_cost(T)
-    return T, energy
+    return T, objective(T, config.sigma_min, noisy=False)
