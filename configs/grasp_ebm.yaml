@@ -79,9 +79,9 @@ model:
       max_step: 0.5
       # pruning, an option for speed (vsigd.sampling.langevin): from the first step at
       # sigma <= prune_sigma only the better prune_keep of the candidates (feasible first)
-      # go on. prune_sigma=0.16 samples 25-35% faster but cost 1 point on the ACRONYM
-      # validation split at 1024 points and 2-3 on single views (docs/results.md, "Pruning
-      # the candidates"), so off by default
+      # go on. prune_sigma=0.16 samples 22-42% faster but cost 1 point on the ACRONYM
+      # validation split at 1024 points, 2-3 on single views and 0.8 on average on the test
+      # split (docs/results.md, "Pruning the candidates"), so off by default
       prune_sigma: null
       prune_keep: 0.5
     selection:  # vsigd.sampling.selection: sample 4x, keep what the cloud does not rule out

@@ -280,7 +280,8 @@ def main(argv=None) -> int:
             extra["viewpoint"] = viewpoint
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            sampler=args.sampler, selection=selection_override(args.oversample, args.max_oversample,
+            sampler=args.sampler,
+            selection=selection_override(args.oversample, args.max_oversample,
                                          args.critic_gate),
             critic=args.critic)
         if inputs is None:

@@ -85,7 +85,7 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
 
     def draw(indices, count, round_seed, start=None):
         # with selection, the sampler's pruning keeps feasible candidates first, as the end does
-        checks = None if selection.oversample == 1 else [
+        checks = None if selection.oversample == 1 or sampler.prune_sigma is None else [
             lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i]) for i in indices]
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
@@ -170,13 +170,12 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
 
     prune_key = None
     if checks is not None:
-        def prune_key(T, energy):  # feasible first, each group by energy
-            T_obj = _object_frame(T, norms)
-            ok = torch.as_tensor(np.stack([check(t) for check, t in zip(checks, T_obj,
-                                                                         strict=True)]),
-                                 device=energy.device)
-            spread = energy.amax(1, keepdim=True) - energy.amin(1, keepdim=True) + 1
-            return energy + spread * ~ok
+        def prune_key(T, energy):  # each candidate's place in the selection's order
+            T_obj, e = _object_frame(T, norms), energy.double().cpu().numpy()
+            key = np.empty_like(e)
+            for b, check in enumerate(checks):
+                key[b, ranked_order(e[b], check(T_obj[b]), e.shape[1])] = np.arange(e.shape[1])
+            return torch.as_tensor(key, device=energy.device)
 
     T, score = langevin_sample(energy_fn, T0, sampler, translation_scale, final_cost,
                                generator, progress, keep, prune_key)
