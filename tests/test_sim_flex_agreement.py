@@ -23,6 +23,14 @@ _spec = importlib.util.spec_from_file_location("flex_agreement",
                                                REPO / "benchmarks" / "flex_agreement.py")
 flex_agreement = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(flex_agreement)
+_spec = importlib.util.spec_from_file_location("flex_disagreement",
+                                               REPO / "benchmarks" / "flex_disagreement.py")
+flex_disagreement = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(flex_disagreement)
+_spec = importlib.util.spec_from_file_location("flex_repeatability",
+                                               REPO / "benchmarks" / "flex_repeatability.py")
+flex_repeatability = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(flex_repeatability)
 
 # Three grasp files of the subset, none used for tuning the simulator (the Mug and Table of
 # ../shared/data/acronym and the subset's training files): one of each of three categories, of
@@ -71,6 +79,54 @@ def test_balanced_draw_is_seeded_and_balanced():
     assert labels[a].sum() == 10  # too few successes: all of them, failures fill up
     assert labels[draw(~labels, 16, flex_agreement.object_rng(0, "x"))].sum() == 8
     assert len(draw(labels, 500, flex_agreement.object_rng(0, "x"))) == 100
+
+
+def test_disagreement_geometry_of_a_box_between_the_pads():
+    """A 30 x 8 x 10 mm box (x, y, z of the grasp frame) seen by grasps that centre it, move it
+    5 mm toward a pad, 4 mm across the pads and 3 mm toward the fingertips, and one that
+    closes on nothing."""
+    import trimesh
+
+    from vsigd.geometry import gripper
+
+    box = trimesh.creation.box((0.03, 0.008, 0.01))
+    moves = [(0, 0, 0), (0.005, 0, 0), (0, 0.004, 0), (0, 0, 0.003), (0, 0, 0.5)]
+    grasps = np.repeat(np.eye(4)[None], len(moves), axis=0)
+    for T, move in zip(grasps, moves, strict=True):  # the box at the pinch centre, moved
+        T[:3, 3] = -(gripper.PINCH_CENTRE + move)
+    width, offset, across, depth = flex_disagreement.grasp_geometry(box, grasps).T
+    np.testing.assert_allclose(width[:4], 0.03, atol=0.0015)
+    np.testing.assert_allclose(offset[:4], [0, 0.005, 0, 0], atol=0.0005)
+    np.testing.assert_allclose(across[:4], [0, 0, 0.004, 0], atol=0.0005)
+    np.testing.assert_allclose(depth[:4], [0, 0, 0, 0.003], atol=0.0005)
+    assert np.isnan([width[4], offset[4], across[4], depth[4]]).all()
+    flex = np.array([True, True, False, False])
+    assert flex_disagreement.auc(np.array([0.04, 0.03, 0.02, 0.01]), flex) == 1.0
+    assert flex_disagreement.auc(np.array([0.01, 0.01, 0.01, 0.01]), flex) == 0.5
+
+
+def test_twins_are_near_grasps_either_way_round_and_their_rates():
+    from scipy.spatial.transform import Rotation
+
+    def grasp(rotvec=(0, 0, 0), move=(0, 0, 0)):
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+        T[:3, 3] = move
+        return T
+
+    T = np.stack([grasp(),
+                  grasp(move=(0.001, 0, 0)),  # 1 mm away: a twin of the first
+                  grasp((0, 0, np.pi), (0, 0.0005, 0)),  # the same jaws turned round: a twin
+                  grasp((np.radians(10), 0, 0)),  # 10 degrees off: not one
+                  grasp(move=(0.005, 0, 0))])  # 5 mm off: not one
+    pairs = flex_repeatability.twin_pairs(T, mm=2.0, deg=5.0)
+    assert sorted(map(tuple, pairs.tolist())) == [(0, 1), (0, 2), (1, 2)]
+    counts = flex_repeatability.twin_counts(np.array([True, True, False, True, False]), pairs)
+    assert counts == {"pairs": 3, "both_succeed": 1, "both_fail": 0, "differ": 2}
+    rates = flex_repeatability.twin_rates(counts)
+    # the successes see a successful twin 2 times of 4, the failure never sees a failed one
+    assert rates["twin_tpr"] == 0.5 and rates["twin_tnr"] == 0.0
+    assert rates["disagreement"] == 2 / 3 and rates["twin_balanced_accuracy"] == 0.25
 
 
 def test_agreement_on_held_out_objects(subset_root):
