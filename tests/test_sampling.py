@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from vsigd.diffusion.dsm import dsm_loss
+from vsigd.diffusion.lie import apply_twist
 from vsigd.diffusion.schedule import NoiseSchedule
 from vsigd.geometry import gripper, se3
 from vsigd.nets.grasp_energy import GraspEnergyNet
@@ -165,6 +166,61 @@ def test_gropt_collision_cost_is_zero_for_a_clear_grasp():
     costs = GrOpt(analytic_gripper_sdf, GrOptConfig(), S).costs(T, points)
     assert costs["collision"].item() == 0.0
     assert costs["pinch"].item() < 1e-3
+
+
+def _dense_gropt_costs(T, points, config):
+    """GrOpt's two costs by their formulas over every point of the cloud: the collision cost
+    mean_x max(exp(-beta d(x)) - 1, 0) and the pinch box of the points in and near the closing
+    region."""
+    local = gripper.points_in_gripper_frame(points, T)  # (B, N, P, 3)
+    d = analytic_gripper_sdf(local) * S
+    collision = torch.relu(torch.exp(-config.beta * d) - 1).mean(-1)
+    lo, hi = (torch.tensor(b, dtype=torch.float32) for b in gripper.closing_region_bounds())
+    inside = gripper.in_box(local, lo - config.near_margin, hi + config.near_margin)[..., None]
+    low = torch.where(inside, local, torch.inf).amin(dim=-2)
+    high = torch.where(inside, local, -torch.inf).amax(dim=-2)
+    pinch_centre = torch.tensor(gripper.PINCH_CENTRE, dtype=torch.float32)
+    centre = torch.where(inside.any(dim=-2), (low + high) / 2, pinch_centre)
+    return collision, (((centre - pinch_centre) * S) ** 2).sum(-1)
+
+
+def _assert_gropt_matches_dense(T, points, config):
+    xi = torch.zeros(*T.shape[:2], 6, requires_grad=True)  # a left perturbation, as sampled
+    xi_dense = torch.zeros(*T.shape[:2], 6, requires_grad=True)
+    costs = GrOpt(analytic_gripper_sdf, config, S).costs(apply_twist(xi, T, S), points)
+    collision, pinch = _dense_gropt_costs(apply_twist(xi_dense, T, S), points, config)
+    torch.testing.assert_close(costs["collision"], collision)
+    torch.testing.assert_close(costs["pinch"], pinch)
+    (costs["collision"] + costs["pinch"]).sum().backward()
+    (collision + pinch).sum().backward()
+    assert xi.grad.abs().sum() > 0
+    torch.testing.assert_close(xi.grad, xi_dense.grad, rtol=1e-4, atol=1e-5)
+    return costs
+
+
+def test_gropt_costs_and_gradients_match_their_formulas_over_the_whole_cloud():
+    """Costs read through the few points they depend on equal the formulas over every point,
+    value and gradient: with duplicated points (a cloud drawn with replacement), grasps that
+    hold no point between the pads, and a cloud that fills the closing region while a few of
+    its points sit in a finger (the box around the whole hand holds 300 of them, which the
+    nearest-to-that-box rule of Dec 17 cut to an arbitrary 64)."""
+    points = _box_points(0.03, n=200)
+    points = torch.cat([points, points[:50]])[None]  # 50 points twice
+    heights = [0.084, 0.092, 0.1034, 0.1034, 0.1034, 0.5]  # in collision ... nothing between
+    T = _top_down_grasps(heights, [0.0, 0.005, 0.0, 0.012, -0.015, 0.0])
+    tilt = torch.tensor([[0.0, 0.0, 0.0, 0.1, -0.2, 0.3]]).repeat(6, 1)[None]  # off the axes
+    every = GrOptConfig(nearest=len(points[0]))  # palms deep in the box: no point left out
+    costs = _assert_gropt_matches_dense(apply_twist(tilt, T, S), points, every)
+    assert (costs["collision"][0, :2] > 0).all() and (costs["pinch"][0, 3:5] > 0).all()
+
+    rng = np.random.default_rng(1)
+    lo, hi = gripper.closing_region_bounds()
+    between = rng.uniform(lo + [0.01, 0.0, 0.0], hi - [0.01, 0.0, 0.0], (300, 3))
+    finger = np.array(gripper.gripper_meshes()[2].bounds)  # the +x finger's box
+    in_finger = rng.uniform(finger[0] + 0.002, finger[1] - 0.002, (10, 3))
+    points = torch.tensor(np.concatenate([between, in_finger]), dtype=torch.float32)[None]
+    costs = _assert_gropt_matches_dense(torch.eye(4)[None, None], points, GrOptConfig())
+    assert costs["collision"].item() > 0
 
 
 class _Flat:

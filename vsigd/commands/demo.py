@@ -30,11 +30,11 @@ from pathlib import Path
 from vsigd.lightning_cli import is_completed
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
-# Stages after the data: (name, config, the expected minutes on 2 cores).
+# Stages after the data: (name, config).
 TRAINING = (
-    ("gripper_sdf", "configs/gripper_sdf.yaml", 2),
-    ("shape_vae", "configs/shape_vae.yaml", 12),
-    ("grasp_ebm", "configs/grasp_ebm.yaml", 20),
+    ("gripper_sdf", "configs/gripper_sdf.yaml"),
+    ("shape_vae", "configs/shape_vae.yaml"),
+    ("grasp_ebm", "configs/grasp_ebm.yaml"),
 )
 
 
@@ -44,19 +44,25 @@ class Preset:
     data: str
     runs: str
     out: str
-    build_minutes: int  # expected on 2 free cores
+    minutes: dict  # stage -> the minutes it took on 2 cores, for the progress lines
     epochs: dict = field(default_factory=dict)  # stage -> max_epochs override
     evaluate: tuple = ()  # extra evaluate flags
 
 
 PRESETS = {
-    "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo", 8),
+    # minutes: a fresh checkout on Dec 18 (docs/results.md, "The demo benchmark")
+    "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo",
+                   {"data": 12, "gripper_sdf": 3, "shape_vae": 22, "grasp_ebm": 34,
+                    "evaluate": 4}),
     # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
     # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
     # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
     # (docs/benchmarks.md, docs/results.md "ACRONYM subset")
+    # minutes: a fresh checkout on Dec 18 (docs/benchmarks.md, "make acronym")
     "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
-                      "reports/acronym", 3, {"shape_vae": 30, "grasp_ebm": 70}, ("--oracle",)),
+                      "reports/acronym", {"data": 4, "gripper_sdf": 3, "shape_vae": 17,
+                                          "grasp_ebm": 44, "evaluate": 27},
+                      {"shape_vae": 30, "grasp_ebm": 70}, ("--oracle",)),
 }
 
 
@@ -96,11 +102,11 @@ def main(argv=None) -> int:
     runs = Path(args.runs or preset.runs)
     timings = {}
     start = time.perf_counter()
-    timings["data"] = _run(f"1/5 building the {args.preset} dataset (~{preset.build_minutes} min "
-                           "on 2 free cores)", py + [
+    timings["data"] = _run(f"1/5 building the {args.preset} dataset (~{preset.minutes['data']} "
+                           "min on 2 cores)", py + [
         "data_prep", "build", "--config", preset.data_config, "--out", args.data,
         "--workers", str(args.workers)])
-    for i, (name, config, minutes) in enumerate(TRAINING, start=2):
+    for i, (name, config) in enumerate(TRAINING, start=2):
         run_dir = runs / name
         if is_completed(run_dir):
             print(f"\n=== {i}/5 {name}: already trained in {run_dir}, skipped")
@@ -114,9 +120,10 @@ def main(argv=None) -> int:
         if name == "grasp_ebm":
             shape_ckpt = runs / "shape_vae" / "checkpoints" / "last.ckpt"
             overrides.append(f"model.init_args.shape_ckpt={shape_ckpt}")
-        timings[name] = _run(f"{i}/5 training {name} (~{minutes} min)",
+        timings[name] = _run(f"{i}/5 training {name} (~{preset.minutes[name]} min)",
                              py + ["vsigd", "fit", "--config", config, *overrides])
-    timings["evaluate"] = _run("5/5 evaluating on the held-out objects", py + [
+    timings["evaluate"] = _run(f"5/5 evaluating on the held-out objects "
+                               f"(~{preset.minutes['evaluate']} min)", py + [
         "vsigd", "evaluate", "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
         "--data", args.data, "--split", "test", "--out", args.out,
         "--num-points", "128,1024", "--partial", "--partial-views", "1",

@@ -12,9 +12,19 @@ gamma_1 = gamma_2 = 200).
 Distances are in the sampler's scaled units (metres x translation_scale, SE(3)-DiF's data scale,
 which the paper's beta and gammas were set for): beta = 10 is a 1.25 cm decay length.
 
-Only the ``nearest`` object points closest to the hand's bounding box are sent through Omega_G
-for each grasp; points outside that box are outside the hand and cost nothing, so the cost is
-exact whenever at most ``nearest`` points are in the box.
+Only points inside the boxes of the hand's three parts (palm, two fingers) are sent through
+Omega_G, at most ``nearest`` per grasp, the deepest first: a point outside every part's box
+is outside the hand and costs nothing, so the cost is exact whenever at most ``nearest`` points
+are in the boxes.
+(Until Dec 18 the ``nearest`` points to the box around the whole hand were sent: that box also
+holds the closing region, whose points, many for a good grasp, could crowd a finger's collision
+out of the 64.)
+
+Both costs depend on a few points per grasp: those and the six that bound the pinch box (the
+lowest and highest along each axis). The whole cloud is seen from every grasp without a graph,
+to choose them, and only they are seen again with one, so the backward pass and the SDF run
+over a few points per grasp instead of ``num_points`` (an extreme held by two copies of one
+point sends its gradient through one of them instead of half through each: the same sum).
 """
 
 from __future__ import annotations
@@ -34,7 +44,8 @@ class GrOptConfig:
     gamma_collision: float = 200.0  # paper
     gamma_pinch: float = 200.0  # paper
     num_points: int = 512  # object points kept (a random subset of the cloud)
-    nearest: int = 64  # per grasp, points nearest the hand's box that get an SDF query
+    nearest: int = 64  # per grasp, at most this many points in the hand's part boxes get an SDF
+    # query (a bound on the work for a grasp deep in the object)
     near_margin: float = 0.01  # m the closing region is grown by for the pinch box
     # with a viewpoint (a single view): the costs also see the view's mirrored far side
     # (vsigd.geometry.mirror_completion, at the selection's mirror_quantile). On the ACRONYM
@@ -65,37 +76,50 @@ class GrOpt(nn.Module):
         self.sdf = gripper_sdf
         self.config = config or GrOptConfig()
         self.s = translation_scale
-        lo, hi = np.array(gripper.gripper_mesh().bounds)
+        parts = np.array([part.bounds for part in gripper.gripper_meshes()])  # (3, 2, 3)
         near_lo, near_hi = gripper.closing_region_bounds()
         m = self.config.near_margin
-        for name, value in (("hand_lo", lo), ("hand_hi", hi), ("near_lo", near_lo - m),
-                            ("near_hi", near_hi + m), ("pinch", gripper.PINCH_CENTRE)):
+        for name, value in (("parts_centre", parts.mean(axis=1)),
+                            ("parts_half", (parts[:, 1] - parts[:, 0]) / 2),
+                            ("near_lo", near_lo - m), ("near_hi", near_hi + m),
+                            ("pinch", gripper.PINCH_CENTRE)):
             self.register_buffer(name, torch.as_tensor(value, dtype=torch.float32))
 
-    def collision(self, local: torch.Tensor) -> torch.Tensor:
-        """(B, N, P, 3) gripper-frame points -> (B, N) collision cost."""
-        P = local.shape[-2]
+    def _chosen(self, T: torch.Tensor, points: torch.Tensor) -> tuple:
+        """What each grasp's costs read: indices (B, N, k + 6) of the k points deepest in (or
+        nearest to) the hand's part boxes, then of the lowest and the highest along x, y, z
+        among those in the pinch box (any point where none is); (B, N, k) whether each of the
+        k lies in a part box; (B, N, 1) whether any point lies in the pinch box."""
         with torch.no_grad():
-            box_gap = (local - local.clamp(self.hand_lo, self.hand_hi)).norm(dim=-1)
-            k = min(self.config.nearest, P)
-            index = box_gap.topk(k, dim=-1, largest=False).indices  # (B, N, k)
-        near = torch.gather(local, 2, index[..., None].expand(-1, -1, -1, 3))
-        d = self.sdf(near) * self.s
-        return torch.relu(torch.exp(-self.config.beta * d) - 1).sum(-1) / P
-
-    def pinch_cost(self, local: torch.Tensor) -> torch.Tensor:
-        """(B, N, P, 3) gripper-frame points -> (B, N) pinch cost."""
-        inside = gripper.in_box(local, self.near_lo, self.near_hi)[..., None]
-        inf = torch.tensor(float("inf"), dtype=local.dtype, device=local.device)
-        lo = torch.where(inside, local, inf).amin(dim=-2)
-        hi = torch.where(inside, local, -inf).amax(dim=-2)
-        any_inside = inside.any(dim=-2)  # (B, N, 1)
-        centre = torch.where(any_inside, (lo + hi) / 2, self.pinch)
-        return (((centre - self.pinch) * self.s) ** 2).sum(-1)
+            local = gripper.points_in_gripper_frame(points, T)  # (B, N, P, 3)
+            # the signed distance to the nearest part's box (< 0 inside): deepest points first
+            q = (local[..., None, :] - self.parts_centre).abs() - self.parts_half  # (B,N,P,3,3)
+            box = q.clamp(min=0).norm(dim=-1) + q.amax(dim=-1).clamp(max=0)
+            k = min(self.config.nearest, local.shape[-2])
+            box, nearest = box.amin(dim=-1).topk(k, dim=-1, largest=False)  # (B, N, k)
+            inside = gripper.in_box(local, self.near_lo, self.near_hi)[..., None]
+            inf = torch.tensor(float("inf"), dtype=local.dtype, device=local.device)
+            lowest = torch.where(inside, local, inf).argmin(dim=-2)  # (B, N, 3)
+            highest = torch.where(inside, local, -inf).argmax(dim=-2)
+            index = torch.cat([nearest, lowest, highest], dim=-1)
+            return index, box <= 0, inside.any(dim=-2)
 
     def costs(self, T: torch.Tensor, points: torch.Tensor) -> dict:
-        local = gripper.points_in_gripper_frame(points, T)  # (B, N, P, 3)
-        return {"collision": self.collision(local), "pinch": self.pinch_cost(local)}
+        index, in_part, any_inside = self._chosen(T, points)
+        B, N, K = index.shape
+        chosen = torch.gather(points[:, None].expand(B, N, -1, 3), 2,
+                              index[..., None].expand(-1, -1, -1, 3))  # (B, N, K, 3)
+        local = (chosen - T[..., None, :3, 3]) @ T[..., :3, :3]  # as points_in_gripper_frame
+        k = K - 6
+        d = self.sdf(local[..., :k, :][in_part]) * self.s  # (M,): the points in a part's box
+        per_point = torch.relu(torch.exp(-self.config.beta * d) - 1)
+        grasp = torch.div(in_part.flatten().nonzero()[:, 0], k, rounding_mode="floor")
+        collision = per_point.new_zeros(B * N).index_add(0, grasp, per_point).view(B, N)
+        axes = torch.arange(3, device=local.device)
+        lo, hi = local[..., k + axes, axes], local[..., k + 3 + axes, axes]  # (B, N, 3)
+        centre = torch.where(any_inside, (lo + hi) / 2, self.pinch)
+        pinch = (((centre - self.pinch) * self.s) ** 2).sum(-1)
+        return {"collision": collision / points.shape[-2], "pinch": pinch}
 
     def forward(self, T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         c = self.costs(T, points)
