@@ -18,8 +18,8 @@ The twin figures are those of the simulator's agreement study (benchmarks/flex_a
 a "simulator" that is FleX itself run once more on a grasp a millimetre or two away. Where FleX's
 failures are mostly not repeated by their twins (a low twin TNR), no pose-deterministic
 simulator can recover them: the balanced accuracy it can reach is bounded by what the pose
-determines. (Half the twins' disagreement is a lower bound on the error of any predictor of
-the labels from the pose alone, up to the twins' own 2 mm and 5 degrees.)
+determines. (If a grasp and its twin had the same odds of holding in FleX, half the twins'
+disagreement would be a lower bound on the error of any predictor of the labels from the pose.)
 
 Writes ``summary.json`` (pooled, per category, per mass class and per file; the settings and the
 command line) into ``--out``.
