@@ -62,7 +62,7 @@ def grasp_geometry(mesh, grasps: np.ndarray) -> np.ndarray:
     lo, hi = gripper.closing_region_bounds()
     out = np.full((len(grasps), 4), np.nan)
     for i, T in enumerate(grasps):
-        p = (points - T[:3, 3]) @ T[:3, :3]  # gripper frame
+        p = gripper.points_in_gripper_frame(points, T[None])[0]
         p = p[gripper.in_box(p, lo, hi)]
         if not len(p):
             continue

@@ -41,9 +41,9 @@ if str(REPO) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(REPO))
 
 from vsigd.geometry import gripper  # noqa: E402
+from vsigd.metrics.grasp_distance import twins  # noqa: E402
 from vsigd.utils.files import write_json_atomic  # noqa: E402
 
-FLIP = np.diag([-1.0, -1.0, 1.0])  # 180 degrees about the approach axis: the same grasp
 MASS_CLASSES = (("< 10 g", 0.0, 0.01), ("10-100 g", 0.01, 0.1), (">= 100 g", 0.1, np.inf))
 SPLITS = ("train", "val", "test")
 
@@ -56,9 +56,9 @@ def twin_pairs(T: np.ndarray, mm: float, deg: float) -> np.ndarray:
     pairs = cKDTree(pinch).query_pairs(mm / 1000.0, output_type="ndarray")
     if not len(pairs):
         return pairs.reshape(0, 2)
-    R_a, R_b = T[pairs[:, 0], :3, :3], T[pairs[:, 1], :3, :3]
-    trace = np.maximum(np.einsum("nij,nij->n", R_a, R_b),
-                       np.einsum("nij,nij->n", R_a, R_b @ FLIP))  # tr(R_a^T R_b), either way
+    R_a, b = T[pairs[:, 0], :3, :3], T[pairs[:, 1]]
+    trace = np.maximum(np.einsum("nij,nij->n", R_a, b[:, :3, :3]),  # tr(R_a^T R_b), and with
+                       np.einsum("nij,nij->n", R_a, twins(b)[:, :3, :3]))  # b turned round
     angle = np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0))
     return pairs[angle <= np.radians(deg)]
 
