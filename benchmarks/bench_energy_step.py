@@ -1,7 +1,8 @@
 """One sampler step's cost: the energy and its score for a batch of candidate grasps, through the
 sampler's path (``ConditionedEnergy.condition``: the network's per-point map applied to the
 shape planes once per object) and through the training path (the map applied to every query's
-features), with the largest difference between their scores.
+features), with the largest difference between their scores; and the nearest-cloud-point search
+alone (``nearest_indices``, a k-d tree) for the step's queries on one thread and on torch's.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_energy_step.py \\
         --ckpt runs/acronym/grasp_ebm_film128/checkpoints/last.ckpt [--candidates 400]
@@ -28,8 +29,9 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=20)
     args = p.parse_args(argv)
     from vsigd.diffusion.lie import lie_score
+    from vsigd.geometry import se3
     from vsigd.geometry.normalization import Normalization
-    from vsigd.nets.conditioned_energy import conditioning_inputs
+    from vsigd.nets.conditioned_energy import conditioning_inputs, nearest_indices
     from vsigd.sampling.langevin import sample_prior
     from vsigd.tasks.checkpoints import load_task
 
@@ -60,6 +62,15 @@ def main(argv=None):
     a, b = scores.values()
     print(f"largest score difference {float((a - b).abs().max()):.2e} "
           f"(largest score {float(b.abs().max()):.1f})")
+    queries = se3.transform_points(T, energy.net.points_gripper) / scale.view(1, 1, 1, 1)
+    queries = queries.reshape(1, -1, 3)
+    threads = torch.get_num_threads()
+    for n in sorted({1, threads}):
+        torch.set_num_threads(n)  # nearest_indices queries on torch's thread count
+        ms = 1000 * _time_steps(lambda: nearest_indices(queries, points), args.repeats, warmup=1)
+        print(f"{'nearest cloud points, ' + str(n) + ' thread(s)':>36}: {ms:7.1f} ms per step "
+              f"({queries.shape[1]} queries, {points.shape[1]} points)")
+    torch.set_num_threads(threads)
 
 
 if __name__ == "__main__":

@@ -138,13 +138,14 @@ def test_a_heavy_bar_is_held_like_a_light_one():
     # Without gravity and with a grip in proportion to the mass, rigid dynamics do not depend on
     # the mass. A 16 cm bar across the hand, held at its middle and 3 and 5 cm off it, holds at
     # 50 g and at 0.4 kg; a hand as light as the Panda's (0.81 kg), which the contacts push
-    # within each step, lets some of the heavier ones go (hence SimConfig.hand_mass)
+    # within each step, lets some of the heavier ones go at 1/120 s (hence SimConfig.hand_mass;
+    # at the heavy objects' finer step it holds them too)
     bar = trimesh.creation.box(extents=[0.03, 0.16, 0.03])
     grasps = np.stack([grasp_at([0, offset, 0]) for offset in (0.0, 0.03, 0.05)])
     masses = (0.05, 0.2, 0.4)
     held = [GraspSimulator().evaluate(bar, grasps, mass=m).reason.tolist() for m in masses]
     assert held == [["success"] * 3] * 3
-    light_hand = GraspSimulator({"hand_mass": 0.81})
+    light_hand = GraspSimulator({"hand_mass": 0.81, "heavy_mass": float("inf")})
     assert any(r != "success" for m in masses
                for r in light_hand.evaluate(bar, grasps, mass=m).reason)
 
@@ -186,3 +187,29 @@ def test_compliant_contacts_let_the_pads_sink_in_by_about_the_set_depth():
     assert abs(rigid[1]) < 0.001  # Bullet's margins keep the rigid pads a fraction of a mm off
     for (_, depth), nominal in ((soft, 0.002), (softer, 0.008)):
         assert 0.5 * nominal < depth - rigid[1] < 1.5 * nominal
+
+
+def test_heavier_objects_are_simulated_at_the_finer_step():
+    # the same centred grasp of the 4 cm cube at 10 g and at 50 g (heavy_mass: 20 g): the
+    # heavy one runs at 1/240 s, so its shake and swing (the same seconds) take twice the steps
+    from vsigd.sim.collision_shapes import collision_pieces
+    from vsigd.sim.objects import object_model
+
+    config = SimConfig()
+    assert config.for_mass(0.01) is config
+    heavy = config.for_mass(0.05)
+    assert heavy.time_step == config.heavy_time_step == pytest.approx(1 / 240)
+    assert heavy.solver_iterations == config.solver_iterations // 2  # the same work a second
+    motion_steps = []
+    for mass in (0.01, 0.05):
+        model = object_model(cube(), mass, 1.0, config.density, config.friction)
+        world = GraspWorld(model, collision_pieces(model.mesh, config).pieces, config)
+        try:
+            assert world.run(grasp_at([0, 0, 0]), reach=0.02).reason == "success"
+            motion_steps.append(len(world.motion))
+        finally:
+            world.close()
+    assert motion_steps == [80, 160]  # 2 shakes at 12 Hz and a 0.5 s swing
+    res = GraspSimulator({"heavy_mass": float("inf")}).evaluate(cube(), grasp_at([0, 0, 0])[None],
+                                                                mass=0.05)
+    assert res.reason.tolist() == ["success"]

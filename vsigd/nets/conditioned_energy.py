@@ -52,13 +52,16 @@ def offset_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 
 
 def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
-    """(B, Q) index of each query's nearest cloud point: a k-d tree on the CPU (a few ms for
-    the sampler's 9200 queries, where the full distance matrix takes ~40 ms), the distance
-    matrix on a GPU. One thread: queried on two beside torch's own, it ran slower."""
+    """(B, Q) index of each query's nearest cloud point: a k-d tree on the CPU (faster than
+    the full distance matrix for the sampler's 18,400 queries), the distance matrix on a GPU.
+    The tree is queried on as many threads as torch uses: the search runs between torch's
+    operations, not beside them (13 -> 9 ms a step on two; docs/benchmarks.md, "The nearest
+    cloud points on torch's threads")."""
     if queries.device.type != "cpu":
         return torch.cdist(queries, cloud).argmin(dim=-1)
-    found = [cKDTree(c).query(q)[1] for q, c in zip(queries.float().numpy(),
-                                                    cloud.float().numpy(), strict=True)]
+    workers = torch.get_num_threads()
+    found = [cKDTree(c).query(q, workers=workers)[1]
+             for q, c in zip(queries.float().numpy(), cloud.float().numpy(), strict=True)]
     return torch.as_tensor(np.stack(found), dtype=torch.long)
 
 

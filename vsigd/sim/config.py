@@ -50,6 +50,14 @@ class SimConfig:
     # better with FleX (balanced accuracy 0.831 against 0.807, mostly on heavy objects) in
     # twice the steps, which would take the simulator below its 20 grasps/s per core
     time_step: float = 1.0 / 120.0
+    # objects of heavy_mass (kg) or more simulate at heavy_time_step instead, with the solver's
+    # iterations scaled alike (SimConfig.for_mass; --set heavy_mass=.inf, YAML's infinity:
+    # none do). Chosen on the training files (docs/simulator.md, "A finer step for heavier
+    # objects"): 1/240 s gains agreement on the objects of 10 g and more and keeps more FleX
+    # failures below; from 20 g the training files reach 0.830 (0.814 at 1/120 s, 0.829 with
+    # every object at 1/240 s), the held-out files 0.822 (0.807)
+    heavy_mass: float = 0.02
+    heavy_time_step: float = 1.0 / 240.0
     # Bullet steps within each time step once the hand has closed (pybullet's numSubSteps):
     # the held object's contacts are resolved at time_step / motion_substeps while the hand's
     # script and the checks still run once per time step. Measured (docs/simulator.md): 2
@@ -163,8 +171,9 @@ class SimConfig:
                 raise ValueError(f"SimConfig.{f.name}: expected a number, got {value!r}")
             if not value >= 0:  # also rejects NaN
                 raise ValueError(f"SimConfig.{f.name}: must be a non-negative number, got {value}")
-        for name in ("density", "time_step", "motion_substeps", "solver_iterations", "finger_speed",
-                     "finger_force_per_kg", "force_reference_mass", "finger_mass", "hand_mass",
+        for name in ("density", "time_step", "heavy_time_step", "motion_substeps",
+                     "solver_iterations", "finger_speed", "finger_force_per_kg",
+                     "force_reference_mass", "finger_mass", "hand_mass",
                      "close_time", "shake_frequency", "rotation_time",
                      "surface_sample_spacing", "blow_up_speed", "shell_depth", "shell_max_faces",
                      "lift_speed", "lift_drop_distance"):
@@ -198,6 +207,18 @@ class SimConfig:
                 value = int(value)
             values[key] = value
         return dataclasses.replace(defaults, **values)
+
+    def for_mass(self, mass: float) -> SimConfig:
+        """The settings an object of ``mass`` (kg) is simulated with: ``heavy_time_step`` from
+        ``heavy_mass`` on, with the solver's iterations scaled by the same ratio (the same
+        solver work per simulated second: 100 at 1/240 s). Heavier objects are gripped harder
+        (finger_force_per_kg), and Bullet resolves those contacts too coarsely at 1/120 s
+        (docs/simulator.md)."""
+        if mass < self.heavy_mass:
+            return self
+        ratio = self.heavy_time_step / self.time_step
+        return dataclasses.replace(self, time_step=self.heavy_time_step,
+                                   solver_iterations=max(1, round(self.solver_iterations * ratio)))
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -113,6 +113,7 @@ class GraspWorld:
     """One pybullet client holding the hand and one object; ``run`` tests one grasp."""
 
     def __init__(self, model: ObjectModel, pieces: list[np.ndarray], config: SimConfig):
+        config = config.for_mass(model.mass)
         self.config = config
         self.model = model
         self.finger_force = finger_force(config, model.mass)
