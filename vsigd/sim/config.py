@@ -48,7 +48,8 @@ class SimConfig:
     # --- physics ----------------------------------------------------------------------------
     # s; measured on the subset's training files (docs/simulator.md, Dec 15): 1/240 s agrees
     # better with FleX (balanced accuracy 0.831 against 0.807, mostly on heavy objects) in
-    # twice the steps, which would take the simulator below its 20 grasps/s per core
+    # twice the steps, which for every object would take the simulator below its 20 grasps/s
+    # per core: so it is the heavier objects' step only (heavy_time_step, below)
     time_step: float = 1.0 / 120.0
     # objects of heavy_mass (kg) or more simulate at heavy_time_step instead, with the solver's
     # iterations scaled alike (SimConfig.for_mass; --set heavy_mass=.inf, YAML's infinity:
