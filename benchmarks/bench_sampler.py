@@ -109,13 +109,15 @@ def main(argv=None):
             generator.sampler = dataclasses.replace(generator.sampler, **args.sampler)
     if args.oversample:
         generator.selection = dataclasses.replace(generator.selection, oversample=args.oversample,
-                                                  max_oversample=args.max_oversample)
+                                                  max_oversample=args.max_oversample,
+                                                  view_oversample=None)
     s = generator.sampler
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
           f"{s.evaluations} energy gradients per candidate, "
           f"{generator.selection.oversample} candidates per grasp "
-          f"(refilled up to {generator.selection.refill_limit} where short)"
+          f"(refilled up to {generator.selection.refill_limit} where short"
+          + (f"; a view {generator.selection.for_views().oversample}" if args.view else "") + ")"
           + (f", the best {s.prune_keep:g} kept from sigma {s.prune_sigma:g}"
              if s.prune_sigma is not None else "")
           + (f", ranked by the critic, guiding with weight {args.critic_guidance}"

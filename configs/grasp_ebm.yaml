@@ -105,6 +105,10 @@ model:
       # side of a single view")
       mirror_tolerance: 0.01
       mirror_quantile: 0.95
+      # a single view draws 8 candidates per grasp: the mirror check rejects more of them.
+      # Chosen on the ACRONYM validation split's views: SR +2.3 to +4.3 points, twice the
+      # sampling time (docs/results.md, "More candidates for a single view")
+      view_oversample: 8
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's

@@ -71,6 +71,7 @@ model:
       max_points_in_hand: 0
       min_points_between: 1
       mirror_tolerance: null  # no guess of a view's far side: the paper's selection sees the cloud only
+      view_oversample: null  # a view draws as many candidates as a whole cloud, as in the paper
     gropt:
       beta: 10.0  # the paper's
       gamma_collision: 200.0  # the paper's

@@ -46,6 +46,8 @@ def test_summary_names_the_missing_baseline_instead_of_failing(report):
     assert ("ours", "partial (all views)") in means
     assert summary["config"]["num_grasps"] == 6
     assert summary["config"]["simulator"]["protocol"] == "shake"  # the settings it ran with
+    selection = summary["config"]["sampling"]["selection"]  # and the checkpoint's sampling
+    assert selection["oversample"] >= 1 and "view_oversample" in selection
     # per category: the mean over that category's objects of the same rows
     with open(report / "per_object.csv") as f:
         rows = list(csv.DictReader(f))

@@ -200,3 +200,45 @@ def test_pruning_under_selection_keeps_the_feasible_candidates_first(cube_cloud)
                                   selection=selection)
         counts.append(int(feasible(cube_cloud, grasps[0], selection).sum()))
     assert counts[0] > 0 and counts[1] == counts[0], counts
+
+
+def test_a_single_view_draws_its_own_candidates_per_grasp(cube_cloud, monkeypatch):
+    """A cloud given with its viewpoint draws view_oversample candidates per grasp, the other
+    clouds of the batch oversample (each group in one draw), and each cloud gets its own."""
+    from vsigd.sampling import grasp_sampler
+    from vsigd.sampling.langevin import LangevinConfig
+
+    drawn = []
+    original = grasp_sampler._candidates
+
+    def counting(energy_model, clouds, count, *args, **kwargs):
+        drawn.append((len(clouds), count))
+        return original(energy_model, clouds, count, *args, **kwargs)
+
+    monkeypatch.setattr(grasp_sampler, "_candidates", counting)
+    prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
+    loose = SelectionConfig(oversample=2, view_oversample=8, min_points_between=0,
+                            max_points_in_hand=10**6, mirror_tolerance=None)
+    far = cube_cloud + 1.0  # the view: the same cube a metre away, a camera beside it
+
+    def run(selection, viewpoints):
+        drawn.clear()
+        grasps, _ = grasp_sampler.sample_grasps(_CountingFlat(), [cube_cloud, far], 4,
+                                                prior_only, 8.0, selection=selection,
+                                                viewpoints=viewpoints)
+        return grasps, list(drawn)
+
+    grasps, draws = run(loose, [None, np.array([1.5, 1.0, 1.0])])
+    assert draws == [(1, 8), (1, 32)]  # 2 x 4 for the whole cloud, 8 x 4 for the view
+    hands = grasps[..., :3, 3]  # prior draws lie within a hand's length of their own cloud
+    assert np.linalg.norm(hands[0], axis=-1).max() < 0.5
+    assert np.linalg.norm(hands[1] - 1.0, axis=-1).max() < 0.5
+    assert run(loose, None)[1] == [(2, 8)]  # no view: one draw for both
+    assert run(dataclasses.replace(loose, view_oversample=None),
+               [None, np.array([1.5, 1.0, 1.0])])[1] == [(2, 8)]
+    assert loose.for_views().oversample == 8 and loose.for_views().refill_limit == 8
+    # --oversample on the command line is for every cloud, views included
+    from vsigd.commands.grasp import selection_override
+    assert selection_override(2) == {"oversample": 2, "view_oversample": None}
+    with pytest.raises(ValueError, match="view_oversample must be a positive integer"):
+        SelectionConfig(view_oversample=0)

@@ -21,6 +21,7 @@ in the report with the reason. See vsigd.evaluation.report for the files.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -100,7 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "far_side=false (vsigd.sampling.gropt.GrOptConfig)")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
-                        "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
+                        "not rule out, single views too (vsigd.sampling.selection; default: the "
+                        "checkpoint's, and its view_oversample for a single view)")
     p.add_argument("--max-oversample", type=int, default=None,
                    help="refill: an object with fewer feasible candidates than grasps asked for "
                         "samples more, up to this many per grasp (vsigd.sampling.selection; "
@@ -124,6 +126,8 @@ def build_methods(args):
                                           device=args.device, selection=selection,
                                           sampler=args.sampler, gropt=args.gropt_settings)
     out.methods.append(ModelMethod("ours", ours, seed=args.seed))
+    out.sampling = {name: dataclasses.asdict(getattr(ours, name))
+                    for name in ("sampler", "selection", "gropt")}
     if args.gropt:
         out.methods.append(ModelMethod("ours+gropt", ours, gropt=True, seed=args.seed))
     else:
@@ -229,6 +233,7 @@ def main(argv=None) -> int:
     config = {k: v for k, v in vars(args).items()}
     config["seconds"] = time.perf_counter() - start
     config["simulator"] = simulator_config.to_dict()
+    config["sampling"] = methods.sampling  # the settings in effect, the checkpoint's included
     summary = write_report(args.out, rows, methods.missing, config, panels)
     print(format_table(summary["groups"], methods.missing))
     if len({g["category"] for g in summary["per_category"]}) > 1:

@@ -123,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write a PNG of the grasps from three sides, coloured as --view")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
-                        "not rule out (vsigd.sampling.selection; default: the checkpoint's)")
+                        "not rule out, single views too (vsigd.sampling.selection; default: the "
+                        "checkpoint's, and its view_oversample for a single view)")
     p.add_argument("--max-oversample", type=int, default=None,
                    help="refill: an object with fewer feasible candidates than grasps asked for "
                         "samples more, up to this many per grasp (vsigd.sampling.selection; "
@@ -147,6 +148,8 @@ def selection_override(oversample, max_oversample=None, critic_gate=None):
     for key, value in given.items():
         if value < 1:
             raise ValueError(f"--{key.replace('_', '-')} must be a positive integer, got {value}")
+    if oversample is not None:  # asked for every cloud, single views included
+        given["view_oversample"] = None
     if critic_gate is not None:
         if not 0 < critic_gate <= 1:
             raise ValueError(f"--critic-gate must be in (0, 1] (1: the critic orders all the "

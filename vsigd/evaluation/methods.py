@@ -89,3 +89,4 @@ class MethodSet:
 
     methods: list = field(default_factory=list)
     missing: dict = field(default_factory=dict)  # name -> why it is not in this report
+    sampling: dict = field(default_factory=dict)  # the network's sampler, selection and GrOpt

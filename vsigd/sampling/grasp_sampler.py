@@ -50,7 +50,8 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     that would start in them. ``viewpoints`` (B camera centres, each cloud's frame, None for
     a cloud that is not a single view) add the selection's mirror check of the side each view
     missed (vsigd.sampling.selection), and with GrOpt's ``far_side`` its costs see the mirrored
-    points too; collision clouds, which see more, replace the guess.
+    points too; collision clouds, which see more, replace the guess. A view draws
+    ``selection.view_oversample`` candidates per grasp (SelectionConfig.for_views).
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
@@ -75,6 +76,15 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
         if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
             raise ValueError(f"initial: expected (B={len(clouds)}, M >= {num}, 4, 4) grasps, "
                              f"got {initial.shape}")
+    views = [v is not None for v in viewpoints]
+    if initial is None and any(views) and selection.for_views() != selection:
+        if not all(views):  # the views draw more candidates than the other clouds: apart
+            kwargs = dict(sampler=sampler, translation_scale=translation_scale,
+                          gripper_sdf=gripper_sdf, gropt=gropt, selection=selection,
+                          critic=critic, seed=seed, device=device, progress=progress,
+                          critic_guidance=critic_guidance)
+            return _views_apart(energy_model, clouds, num, viewpoints, kwargs)
+        selection = selection.for_views()
 
     # each view's mirrored far side, once: the selection checks it, GrOpt's costs may see it
     fars = [far_side(c, v, selection) for c, v in zip(clouds, viewpoints, strict=True)]
@@ -128,6 +138,19 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
         grasps.append(np.concatenate(candidates[b])[order])
         scores.append((e if c is None else c)[order])
     return np.stack(grasps), np.stack(scores)
+
+
+def _views_apart(energy_model, clouds, num, viewpoints, kwargs):
+    """sample_grasps for a batch of single views and other clouds: each group in one call,
+    the results in the clouds' order."""
+    grasps = np.empty((len(clouds), num, 4, 4))
+    scores = np.empty((len(clouds), num))
+    for is_view in (False, True):
+        group = [b for b, v in enumerate(viewpoints) if (v is not None) == is_view]
+        grasps[group], scores[group] = sample_grasps(
+            energy_model, [clouds[b] for b in group], num,
+            viewpoints=[viewpoints[b] for b in group], **kwargs)
+    return grasps, scores
 
 
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,

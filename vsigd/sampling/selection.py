@@ -29,7 +29,7 @@ vsigd.geometry.gripper, the same rules the data pipeline labels with.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,6 +56,12 @@ class SelectionConfig:
     # docs/results.md "The far side of a single view")
     mirror_tolerance: float | None = 0.01
     mirror_quantile: float = 0.95
+    # candidates per grasp for a single view (a cloud given with its viewpoint; None: as
+    # ``oversample``): the mirror check rejects more of a view's candidates than the cloud
+    # check does of a whole cloud's, so a view draws more. 8, chosen on the ACRONYM
+    # validation split's views: SR 0.760 -> 0.803, with GrOpt 0.784 -> 0.823, twice the time
+    # (docs/results.md, "More candidates for a single view")
+    view_oversample: int | None = 8
 
     def __post_init__(self):
         if isinstance(self.oversample, bool) or self.oversample < 1:
@@ -75,6 +81,10 @@ class SelectionConfig:
             raise ValueError(f"selection: mirror_tolerance must be in [0, 1] (the fraction of "
                              f"the mirrored far side tolerated in the hand) or null (no mirror "
                              f"check), got {self.mirror_tolerance!r}")
+        if self.view_oversample is not None and (isinstance(self.view_oversample, bool) or
+                                                 self.view_oversample < 1):
+            raise ValueError(f"selection: view_oversample must be a positive integer or null "
+                             f"(as oversample), got {self.view_oversample!r}")
         if not 0 <= self.mirror_quantile <= 1:
             raise ValueError(f"selection: mirror_quantile must be in [0, 1], got "
                              f"{self.mirror_quantile!r}")
@@ -83,6 +93,14 @@ class SelectionConfig:
     def refill_limit(self) -> int:
         """Candidates per grasp asked for, refills included, at most."""
         return self.oversample if self.max_oversample is None else self.max_oversample
+
+    def for_views(self) -> SelectionConfig:
+        """The selection of single views: ``view_oversample`` candidates per grasp, the refill
+        up to at least as many."""
+        if self.view_oversample is None or self.oversample == 1:  # 1: no selection at all
+            return self
+        return replace(self, oversample=self.view_oversample,
+                       max_oversample=max(self.refill_limit, self.view_oversample))
 
 
 def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None,
