@@ -122,6 +122,8 @@ def test_bad_arguments_are_named(tiny_grasp_ebm_ckpt, tiny_dataset, tmp_path, ca
     assert "time_step" in capsys.readouterr().err
     assert cli.main(base + ["--gropt-settings", "far_sid=false"]) == 1  # a GrOpt typo too
     assert "far_sid" in capsys.readouterr().err
+    assert cli.main(base + ["--selection-settings", "mirror_tolerence=0.02"]) == 1  # selection
+    assert "mirror_tolerence" in capsys.readouterr().err
     assert cli.main(base + ["--num-points", "none"]) == 1  # no views either: nothing to do
     assert "leaves nothing to evaluate" in capsys.readouterr().err
     assert cli.main(base + ["--num-points", "none", "--partial", "--dry-run"]) == 0
@@ -166,3 +168,15 @@ def test_view_rows_give_the_selection_their_camera_centre():
     np.testing.assert_array_equal(CloudSetting("partial", 1).viewpoint(obj), [0.5, -0.2, 0.3])
     assert CloudSetting("points", 1024).viewpoint(obj) is None  # a full cloud has no far side
     assert CloudSetting("partial", 1).viewpoint(SimpleNamespace(camera_poses=None)) is None
+
+
+def test_selection_settings_reach_the_network_beside_the_oversample(tiny_grasp_ebm_ckpt,
+                                                                     tiny_dataset):
+    from vsigd.commands.evaluate import build_methods, build_parser
+
+    args = build_parser().parse_args([
+        "--ckpt", str(tiny_grasp_ebm_ckpt), "--data", str(tiny_dataset), "--out", "unused",
+        "--selection-settings", "mirror_tolerance=0.02,critic_gate=0.75", "--oversample", "2"])
+    selection = build_methods(args).sampling["selection"]
+    assert selection["mirror_tolerance"] == 0.02 and selection["critic_gate"] == 0.75
+    assert selection["oversample"] == 2 and selection["view_oversample"] is None

@@ -99,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="KEY=VALUE,...",
                    help="GrOpt settings over the checkpoint's, e.g. gamma_pinch=0 or "
                         "far_side=false (vsigd.sampling.gropt.GrOptConfig)")
+    p.add_argument("--selection-settings", type=key_value_settings, default=None,
+                   metavar="KEY=VALUE,...",
+                   help="selection settings over the checkpoint's, e.g. mirror_tolerance=0.02 "
+                        "(vsigd.sampling.selection.SelectionConfig)")
     p.add_argument("--oversample", type=int, default=None,
                    help="sample this many candidates per grasp and keep the ones the cloud does "
                         "not rule out, single views too (vsigd.sampling.selection; default: the "
@@ -120,8 +124,9 @@ def build_methods(args):
     from vsigd.grasping import CRITIC_GUIDANCE, GraspGenerator
 
     out = MethodSet()
-    selection = selection_override(args.oversample, args.max_oversample,
-                                   args.critic_gate)
+    selection = {**(args.selection_settings or {}),
+                 **(selection_override(args.oversample, args.max_oversample,
+                                       args.critic_gate) or {})} or None
     ours = GraspGenerator.from_checkpoint(args.ckpt, gripper_sdf=args.gripper_sdf,
                                           device=args.device, selection=selection,
                                           sampler=args.sampler, gropt=args.gropt_settings)
