@@ -82,7 +82,7 @@ model:
       # go on. prune_sigma=0.16 samples 22-42% faster but cost 1 point on the ACRONYM
       # validation split at 1024 points, 2-3 on single views and 0.8 on average on the test
       # split (docs/results.md, "Pruning the candidates"), so off by default; with
-      # --oversample 3 as well, 100 grasps with the critic in 2.1-2.3 s on 2 cores, 1.5-4
+      # --oversample 3 as well, 100 grasps with the critic in 2.1-2.4 s on 2 cores, 1.5-4
       # points lower on the test split (docs/results.md, "A setting within 2.4 s")
       prune_sigma: null
       prune_keep: 0.5
