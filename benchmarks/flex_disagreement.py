@@ -15,7 +15,11 @@ region the pads sweep when they close:
 - ``across``: how far from the pads' centre line, across their 21 mm width, the touched
   surface lies (the mean of the surface within 2 mm of each pad, the two pads averaged);
 - ``depth``: how far toward the fingertips the touched surface lies (m from the pinch centre,
-  positive toward the tips).
+  positive toward the tips);
+- ``tilt``: how far the touched surface turns away from facing the pad (degrees between its
+  normals and the closing axis, the median over the touched surface that faces the pad, the
+  larger of the two pads): a tilted surface is squeezed out of the pinch unless friction
+  holds it.
 
 It prints, per mass class, FleX's success rate beside the simulator's, TPR and TNR in bins of
 each measure, and how well each measure separates FleX's verdicts among the grasps the simulator
@@ -43,34 +47,49 @@ from vsigd.utils.files import atomic_path  # noqa: E402
 
 SPACING = 0.001  # m between surface samples: finer than a knife blade's thickness
 TOUCH = 0.002  # m: the surface this close to a pad's extreme counts as touched by it
+FACING = 0.1  # cosine: the touched surface turned less than ~84 degrees from the pad faces it
 MASS_CLASSES = (("< 10 g", 0.0, 0.01), ("10-100 g", 0.01, 0.1), (">= 100 g", 0.1, np.inf))
 BINS = {  # m; wide enough bins to hold a few dozen grasps of a 100-file run each
     "width": (0.0, 0.01, 0.02, 0.03, 0.045, 0.06, 0.09),
     "offset": (0.0, 0.001, 0.002, 0.004, 0.008, 0.04),
     "across": (0.0, 0.001, 0.002, 0.004, 0.006, 0.011),
     "depth": (-0.03, -0.006, -0.003, 0.0, 0.003, 0.009),
+    "tilt": (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 90.0),  # degrees
 }
 MEASURES = tuple(BINS)
+UNITS = {"width": ("mm", 1e3), "offset": ("mm", 1e3), "across": ("mm", 1e3),
+         "depth": ("mm", 1e3), "tilt": ("deg", 1.0)}  # how each measure's bins are printed
+
+
+def _tilt(toward_pad: np.ndarray) -> float:
+    """Degrees from facing the pad of the touched surface, from its normals' components
+    toward the pad: the median over the surface that faces the pad at all (the sides of a
+    box, square to the pad, are left out); 90 where none does."""
+    facing = toward_pad[toward_pad > FACING]
+    return float(np.degrees(np.arccos(min(1.0, np.median(facing))))) if len(facing) else 90.0
 
 
 def grasp_geometry(mesh, grasps: np.ndarray) -> np.ndarray:
-    """(N, 4) width, offset, across, depth (m) of each grasp (N, 4, 4); NaN where nothing of
-    the object lies between the pads."""
+    """(N, 5) width, offset, across, depth (m) and tilt (degrees) of each grasp (N, 4, 4);
+    NaN where nothing of the object lies between the pads."""
     from vsigd.sim.precheck import surface_samples
 
-    points, _ = surface_samples(mesh, SPACING)
+    points, normals = surface_samples(mesh, SPACING)
     lo, hi = gripper.closing_region_bounds()
-    out = np.full((len(grasps), 4), np.nan)
+    out = np.full((len(grasps), len(MEASURES)), np.nan)
     for i, T in enumerate(grasps):
         p = gripper.points_in_gripper_frame(points, T[None])[0]
-        p = p[gripper.in_box(p, lo, hi)]
+        inside = gripper.in_box(p, lo, hi)
+        p = p[inside]
         if not len(p):
             continue
+        n = normals[inside] @ T[:3, :3]  # the grasp frame's components of the normals
         x_max, x_min = p[:, 0].max(), p[:, 0].min()
-        touched = [p[p[:, 0] > x_max - TOUCH], p[p[:, 0] < x_min + TOUCH]]
-        across = abs(np.mean([t[:, 1].mean() for t in touched]))
-        depth = np.mean([t[:, 2].mean() for t in touched]) - gripper.PINCH_CENTRE[2]
-        out[i] = (x_max - x_min, abs(x_max + x_min) / 2, across, depth)
+        touched = [p[:, 0] > x_max - TOUCH, p[:, 0] < x_min + TOUCH]
+        across = abs(np.mean([p[t, 1].mean() for t in touched]))
+        depth = np.mean([p[t, 2].mean() for t in touched]) - gripper.PINCH_CENTRE[2]
+        tilt = max(_tilt(n[t, 0] * side) for t, side in zip(touched, (1, -1), strict=True))
+        out[i] = (x_max - x_min, abs(x_max + x_min) / 2, across, depth, tilt)
     return out
 
 
@@ -131,15 +150,16 @@ def print_tables(columns: dict) -> None:
             continue
         print(f"\n== objects {label}: {int(in_class.sum())} grasps, FleX {rate(flex[in_class])}, "
               f"simulator {rate(sim[in_class])}")
-        print(f"{'bin (mm)':>16} {'grasps':>6} {'FleX':>5} {'sim':>5} {'TPR':>5} {'TNR':>5}")
+        print(f"{'bin':>16} {'grasps':>6} {'FleX':>5} {'sim':>5} {'TPR':>5} {'TNR':>5}")
         for name in MEASURES:
             edges = BINS[name]
+            unit, scale = UNITS[name]
             for a, b in zip(edges[:-1], edges[1:], strict=True):
                 m = in_class & (columns[name] >= a) & (columns[name] < b)
                 if m.sum():
-                    print(f"{name:>6} {a * 1e3:4.0f}-{b * 1e3:<4.0f} {int(m.sum()):6d} "
-                          f"{rate(flex[m]):>5} {rate(sim[m]):>5} {rate(sim[m & flex]):>5} "
-                          f"{rate(~sim[m & ~flex]):>5}")
+                    edges_text = f"{a * scale:3.0f}-{b * scale:<3.0f}{unit:>3}"
+                    print(f"{name:>6} {edges_text} {int(m.sum()):6d} {rate(flex[m]):>5} "
+                          f"{rate(sim[m]):>5} {rate(sim[m & flex]):>5} {rate(~sim[m & ~flex]):>5}")
         for held, name in ((True, "held by the simulator"), (False, "dropped by it")):
             m = in_class & (sim == held)
             aucs = "  ".join(f"{k} {auc(columns[k][m], flex[m]):.2f}" for k in MEASURES)

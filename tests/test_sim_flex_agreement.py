@@ -94,12 +94,19 @@ def test_disagreement_geometry_of_a_box_between_the_pads():
     grasps = np.repeat(np.eye(4)[None], len(moves), axis=0)
     for T, move in zip(grasps, moves, strict=True):  # the box at the pinch centre, moved
         T[:3, 3] = -(gripper.PINCH_CENTRE + move)
-    width, offset, across, depth = flex_disagreement.grasp_geometry(box, grasps).T
+    width, offset, across, depth, tilt = flex_disagreement.grasp_geometry(box, grasps).T
     np.testing.assert_allclose(width[:4], 0.03, atol=0.0015)
     np.testing.assert_allclose(offset[:4], [0, 0.005, 0, 0], atol=0.0005)
     np.testing.assert_allclose(across[:4], [0, 0, 0.004, 0], atol=0.0005)
     np.testing.assert_allclose(depth[:4], [0, 0, 0, 0.003], atol=0.0005)
-    assert np.isnan([width[4], offset[4], across[4], depth[4]]).all()
+    np.testing.assert_allclose(tilt[:4], 0.0, atol=0.5)  # the box's sides face the pads
+    assert np.isnan([width[4], offset[4], across[4], depth[4], tilt[4]]).all()
+    # the same box turned 20 degrees about the axis across the pads: its sides face them at 20
+    turned = np.eye(4)
+    turned[:3, :3] = trimesh.transformations.rotation_matrix(np.radians(20), [0, 1, 0])[:3, :3]
+    turned[:3, 3] = gripper.PINCH_CENTRE
+    grasp = np.linalg.inv(turned)[None]  # the grasp frame seen from the box
+    assert abs(flex_disagreement.grasp_geometry(box, grasp)[0, 4] - 20.0) < 1.0
     flex = np.array([True, True, False, False])
     assert flex_disagreement.auc(np.array([0.04, 0.03, 0.02, 0.01]), flex) == 1.0
     assert flex_disagreement.auc(np.array([0.01, 0.01, 0.01, 0.01]), flex) == 0.5
