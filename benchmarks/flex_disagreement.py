@@ -49,7 +49,7 @@ SPACING = 0.001  # m between surface samples: finer than a knife blade's thickne
 TOUCH = 0.002  # m: the surface this close to a pad's extreme counts as touched by it
 FACING = 0.1  # cosine: the touched surface turned less than ~84 degrees from the pad faces it
 MASS_CLASSES = (("< 10 g", 0.0, 0.01), ("10-100 g", 0.01, 0.1), (">= 100 g", 0.1, np.inf))
-BINS = {  # m; wide enough bins to hold a few dozen grasps of a 100-file run each
+BINS = {  # m (tilt: degrees); wide enough bins to hold a few dozen grasps of a 100-file run each
     "width": (0.0, 0.01, 0.02, 0.03, 0.045, 0.06, 0.09),
     "offset": (0.0, 0.001, 0.002, 0.004, 0.008, 0.04),
     "across": (0.0, 0.001, 0.002, 0.004, 0.006, 0.011),
@@ -57,8 +57,7 @@ BINS = {  # m; wide enough bins to hold a few dozen grasps of a 100-file run eac
     "tilt": (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 90.0),  # degrees
 }
 MEASURES = tuple(BINS)
-UNITS = {"width": ("mm", 1e3), "offset": ("mm", 1e3), "across": ("mm", 1e3),
-         "depth": ("mm", 1e3), "tilt": ("deg", 1.0)}  # how each measure's bins are printed
+UNITS = {"tilt": ("deg", 1.0)}  # how a measure's bins are printed; the lengths in mm
 
 
 def _tilt(toward_pad: np.ndarray) -> float:
@@ -153,7 +152,7 @@ def print_tables(columns: dict) -> None:
         print(f"{'bin':>16} {'grasps':>6} {'FleX':>5} {'sim':>5} {'TPR':>5} {'TNR':>5}")
         for name in MEASURES:
             edges = BINS[name]
-            unit, scale = UNITS[name]
+            unit, scale = UNITS.get(name, ("mm", 1e3))
             for a, b in zip(edges[:-1], edges[1:], strict=True):
                 m = in_class & (columns[name] >= a) & (columns[name] < b)
                 if m.sum():
