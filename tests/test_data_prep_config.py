@@ -29,7 +29,15 @@ def test_the_acronym_preset_names_the_subset_config():
 
     preset = PRESETS["acronym"]
     assert (CONFIGS.parent.parent / preset.data_config).is_file()
-    assert preset.data == "data/acronym_subset" and "--oracle" in preset.evaluate
+    assert preset.data == "data/acronym_subset"
+
+
+def test_both_presets_evaluate_the_oracle():
+    # each benchmark's report shows the network's gap to what the sampler and simulator allow
+    from vsigd.commands.demo import PRESETS
+
+    assert sorted(PRESETS) == ["acronym", "demo"]
+    assert all("--oracle" in preset.evaluate for preset in PRESETS.values())
 
 
 def test_overrides_apply_and_change_the_fingerprint():

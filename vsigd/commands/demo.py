@@ -10,8 +10,8 @@
 2. train GripperSDF, ShapeVAE and GraspEBM (configs/gripper_sdf.yaml, shape_vae.yaml,
    grasp_ebm.yaml, with the preset's budget);
 3. evaluate on the held-out objects: simulated SR and EMD with and without GrOpt, at 1024 and
-   128 points and on single views (and, for ACRONYM, the oracle: what the sampler and the
-   simulator allow), into a report with figures.
+   128 points and on single views, and the oracle (what the sampler and the simulator allow),
+   into a report with figures.
 
 A rerun reuses what is finished: the data build skips built objects, a stage whose run folder
 says COMPLETED is skipped, and an interrupted one resumes from its last checkpoint.
@@ -50,10 +50,11 @@ class Preset:
 
 
 PRESETS = {
-    # minutes: a fresh checkout on Dec 18 (docs/results.md, "The demo benchmark")
+    # minutes: a fresh checkout on Dec 18; the evaluation with the oracle on Dec 20 (7.0 min
+    # against 3.7 without it; docs/results.md, "The demo benchmark")
     "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo",
                    {"data": 12, "gripper_sdf": 3, "shape_vae": 22, "grasp_ebm": 34,
-                    "evaluate": 4}),
+                    "evaluate": 7}, evaluate=("--oracle",)),
     # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
     # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
     # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
