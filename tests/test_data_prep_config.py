@@ -34,10 +34,13 @@ def test_the_acronym_preset_names_the_subset_config():
 
 def test_both_presets_evaluate_the_oracle():
     # each benchmark's report shows the network's gap to what the sampler and simulator allow
-    from vsigd.commands.demo import PRESETS
+    from vsigd.commands.demo import PRESETS, build_parser, evaluate_command
 
     assert sorted(PRESETS) == ["acronym", "demo"]
-    assert all("--oracle" in preset.evaluate for preset in PRESETS.values())
+    for name, preset in PRESETS.items():
+        args = build_parser().parse_args(["--preset", name])
+        args.data, args.out = preset.data, preset.out
+        assert "--oracle" in evaluate_command(args, Path(preset.runs))
 
 
 def test_overrides_apply_and_change_the_fingerprint():

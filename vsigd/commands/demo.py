@@ -46,7 +46,6 @@ class Preset:
     out: str
     minutes: dict  # stage -> the minutes it took on 2 cores, for the progress lines
     epochs: dict = field(default_factory=dict)  # stage -> max_epochs override
-    evaluate: tuple = ()  # extra evaluate flags
 
 
 PRESETS = {
@@ -54,7 +53,7 @@ PRESETS = {
     # against 3.7 without it; docs/results.md, "The demo benchmark")
     "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo",
                    {"data": 12, "gripper_sdf": 3, "shape_vae": 22, "grasp_ebm": 34,
-                    "evaluate": 7}, evaluate=("--oracle",)),
+                    "evaluate": 7}),
     # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
     # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
     # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
@@ -63,7 +62,7 @@ PRESETS = {
     "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
                       "reports/acronym", {"data": 4, "gripper_sdf": 3, "shape_vae": 17,
                                           "grasp_ebm": 44, "evaluate": 27},
-                      {"shape_vae": 30, "grasp_ebm": 70}, ("--oracle",)),
+                      {"shape_vae": 30, "grasp_ebm": 70}),
 }
 
 
@@ -95,6 +94,17 @@ def _run(step: str, argv: list[str]) -> float:
     return time.perf_counter() - start
 
 
+def evaluate_command(args, runs: Path) -> list[str]:
+    """The evaluation of the trained stages on the test split: with and without GrOpt, at 1024
+    and 128 points and on single views, and the oracle beside the model (the network's gap to
+    what the sampler and the simulator allow)."""
+    return ["vsigd", "evaluate", "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
+            "--data", args.data, "--split", "test", "--out", args.out,
+            "--num-points", "128,1024", "--partial", "--partial-views", "1",
+            "--gropt", "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
+            "--oracle", "--num-grasps", str(args.num_grasps), "--workers", str(args.workers)]
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     preset = PRESETS[args.preset]
@@ -124,13 +134,8 @@ def main(argv=None) -> int:
         timings[name] = _run(f"{i}/5 training {name} (~{preset.minutes[name]} min)",
                              py + ["vsigd", "fit", "--config", config, *overrides])
     timings["evaluate"] = _run(f"5/5 evaluating on the held-out objects "
-                               f"(~{preset.minutes['evaluate']} min)", py + [
-        "vsigd", "evaluate", "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
-        "--data", args.data, "--split", "test", "--out", args.out,
-        "--num-points", "128,1024", "--partial", "--partial-views", "1",
-        "--gropt", "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
-        "--num-grasps", str(args.num_grasps), "--workers", str(args.workers),
-        *preset.evaluate])
+                               f"(~{preset.minutes['evaluate']} min)",
+                               py + evaluate_command(args, runs))
     total = time.perf_counter() - start
     for name, *_ in TRAINING:  # the configs each stage trained with, beside the report
         saved = runs / name / "config.yaml"
