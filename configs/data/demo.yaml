@@ -1,9 +1,9 @@
 # The demo's training set: built in under 20 minutes on 2 cores (--workers 2), then used to
 # train the shape VAE, the gripper SDF and the grasp EBM on a CPU.
 #   python -m data_prep build --config configs/data/demo.yaml --out data/demo --workers 2
-# 9 families x 6 objects, 60 of pybullet_data's random objects (48 of them for training only),
-# and four real scans held out (test split). Fewer grasps and SDF samples per object than
-# synthetic.yaml so that more objects fit the time.
+# 9 families x 6 objects, 12 of pybullet_data's random objects, and four real scans held out
+# (test split). Fewer grasps and SDF samples per object than synthetic.yaml so that more
+# objects fit the time.
 seed: 0
 source:
   kind: synthetic
@@ -11,9 +11,6 @@ source:
   mesh_dirs:
     - {path: "${pybullet_data:}/random_urdfs", pattern: "*/[0-9][0-9][0-9].obj",
        category: random_blob, scale: 0.015, limit: 12}
-    # 48 more of them (020-067), training only, so that the split above is unchanged
-    - {path: "${pybullet_data:}/random_urdfs", pattern: "*/0[2-9][0-9].obj",
-       category: random_blob, scale: 0.015, limit: 48, split: train}
     - {path: "${pybullet_data:}", pattern: bunny.obj, size: 0.12, split: test}
     - {path: "${pybullet_data:}", pattern: duck_vhacd.obj, category: duck, size: 0.10,
        split: test}
