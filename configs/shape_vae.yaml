@@ -1,5 +1,6 @@
-# Stage 1: ShapeVAE (PointNet -> triplanes -> VAE -> SIREN SDF), sized to train on a CPU.
+# Stage 1: ShapeVAE (PointNet -> triplanes -> VAE -> SDF decoder), sized to train on a CPU.
 #   python -m vsigd fit --config configs/shape_vae.yaml [data.init_args.root=data/demo]
+# The paper's SIREN decoder and 8 x 8 latent planes: add --config configs/shape_vae_paper.yaml.
 # Diffusion-SDF's sizes (GPU): resolution 64, 256 channels; see docs/results.md for the budget.
 seed_everything: 0
 run_dir: runs/shape_vae
@@ -29,6 +30,9 @@ model:
     # "Shape inference on these objects"); the paper's VAE from the first step: 0 here and
     # net.init_args.init_logvar 0
     kl_warmup_steps: 300
+    # DeepSDF's clamp (normalised units, ~10% of the object's radius): the error counts in full
+    # near the surface and only by side beyond it (vsigd.tasks.shape_vae.clamped_l1)
+    sdf_clamp: 0.1
     net:
       class_path: vsigd.nets.shape_vae.TriplaneShapeVAE
       init_args:
@@ -38,9 +42,15 @@ model:
         pointnet_blocks: 3
         vae_hidden: 64
         latent_channels: 8
-        vae_downsample: 2
-        siren_hidden: 128
-        siren_layers: 4
+        # 16 x 16 latent planes: at the paper's 8 x 8 (vae_downsample 2) the decoded surfaces
+        # were blobs a centimetre off (docs/results.md, "A shape model that completes")
+        vae_downsample: 1
+        # ConvONet's ReLU decoder, the features at every block: on the ACRONYM validation split
+        # it decoded closer and closed surfaces than the SIREN decoder at the same budget
+        # (docs/results.md, "A shape model that completes")
+        decoder: relu
+        decoder_hidden: 64
+        decoder_layers: 5
         init_logvar: -6.0  # the encoder's first sigma 0.05, below the latent's small initial means
 data:
   class_path: vsigd.data.shape_data.ShapeDataModule
@@ -52,5 +62,7 @@ data:
     num_queries: 4096
     cloud: mixed  # full-cloud subsets and rendered partial views, half each
     partial_prob: 0.5
-    rotate: true
+    # about the vertical: clouds come z-up at inference, as the grasp model's training clouds
+    # do (configs/grasp_ebm.yaml); the planes need not learn orientations no input has
+    rotate: z
     repeats: 4

@@ -176,7 +176,9 @@ def test_selection_settings_reach_the_network_beside_the_oversample(tiny_grasp_e
 
     args = build_parser().parse_args([
         "--ckpt", str(tiny_grasp_ebm_ckpt), "--data", str(tiny_dataset), "--out", "unused",
-        "--selection-settings", "mirror_tolerance=0.02,critic_gate=0.75", "--oversample", "2"])
+        "--selection-settings", "mirror_tolerance=0.02,critic_gate=0.75,far_side=decoded",
+        "--oversample", "2"])
     selection = build_methods(args).sampling["selection"]
     assert selection["mirror_tolerance"] == 0.02 and selection["critic_gate"] == 0.75
+    assert selection["far_side"] == "decoded"  # a name, checked by SelectionConfig
     assert selection["oversample"] == 2 and selection["view_oversample"] is None

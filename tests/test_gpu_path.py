@@ -21,7 +21,7 @@ def test_dsm_loss_and_its_gradient_are_finite_under_bf16_autocast():
     loss and every parameter gradient are finite."""
     torch.manual_seed(0)
     shape = TriplaneShapeVAE(channels=4, resolution=8, pointnet_hidden=8, pointnet_blocks=1,
-                             vae_hidden=8, latent_channels=2, siren_hidden=8, siren_layers=2)
+                             vae_hidden=8, latent_channels=2, decoder_hidden=8, decoder_layers=2)
     net = GraspEnergyNet(num_points=8, point_dim=4, hidden=32, layers=4, noise_dim=8,
                          head_hidden=32, activation="silu")
     schedule = NoiseSchedule()

@@ -354,3 +354,25 @@ def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny
     clouds = [rng.uniform(-0.04, 0.04, (n, 3)) for n in (200, 500)]  # two sizes in one batch
     grasps, energies = task.sample_grasps(clouds, 4, seed=0)
     assert grasps.shape == (2, 4, 4, 4) and np.isfinite(energies).all()
+
+
+def test_resuming_over_another_shape_model_names_both(tiny_dataset, tiny_grasp_ebm_ckpt,
+                                                      tmp_path):
+    """A GraspEBM run resumed with a ShapeVAE of another resolution and channel count: an error
+    that names both shape models, not a tensor-shape traceback from the state dict."""
+    import shutil
+
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    shutil.copy(tiny_grasp_ebm_ckpt, run / "checkpoints" / "last.ckpt")
+    other = ("{class_path: vsigd.nets.shape_vae.TriplaneShapeVAE, init_args: {channels: 12, "
+             "resolution: 16, pointnet_hidden: 16, pointnet_blocks: 2, vae_hidden: 16, "
+             "latent_channels: 4, decoder_hidden: 32, decoder_layers: 2}}")
+    with pytest.raises(ValueError) as error:
+        main(["fit", "--config", TINY, f"--data.init_args.root={tiny_dataset}",
+              "--model.init_args.shape_ckpt=null", f"--model.init_args.shape_config={other}",
+              f"--run_dir={run}", "--trainer.max_epochs=2", "--wandb=false",
+              "--trainer.enable_progress_bar=false"])
+    message = str(error.value)
+    assert "channels=8" in message and "resolution=8" in message  # the checkpoint's
+    assert "channels=12" in message and "resolution=16" in message  # this run's

@@ -86,7 +86,7 @@ def test_triplane_vae_overfits_one_box():
     gen = torch.Generator().manual_seed(0)
     half = torch.tensor([0.6, 0.35, 0.2])
     net = TriplaneShapeVAE(channels=16, resolution=16, pointnet_hidden=32, vae_hidden=32,
-                           siren_hidden=64, siren_layers=3)
+                           decoder_hidden=64, decoder_layers=3)
     opt = torch.optim.Adam(net.parameters(), 1e-3)
     cloud = _box_surface(512, half, gen)[None]
 
@@ -115,7 +115,7 @@ def test_triplane_vae_overfits_one_box():
 
 def test_kl_weight_is_zero_while_an_autoencoder_then_ramps():
     net = TriplaneShapeVAE(channels=8, resolution=8, pointnet_hidden=16, vae_hidden=16,
-                           latent_channels=4, siren_hidden=32, siren_layers=2)
+                           latent_channels=4, decoder_hidden=32, decoder_layers=2)
     task = ShapeVAETask(net, beta_kl=1e-5, kl_warmup_steps=100)
     weights = [task.kl_weight(s) for s in (0, 99, 100, 150, 200, 10_000)]
     assert weights == pytest.approx([0, 0, 0, 0.5e-5, 1e-5, 1e-5])
@@ -145,7 +145,7 @@ def test_trained_latent_tells_two_boxes_apart():
     gen = torch.Generator().manual_seed(0)
     batches = [_two_boxes(gen, 128, 256) for _ in range(150)]
     net = TriplaneShapeVAE(channels=16, resolution=16, pointnet_hidden=32, vae_hidden=32,
-                           latent_channels=4, siren_hidden=64, siren_layers=3)
+                           latent_channels=4, decoder_hidden=64, decoder_layers=3)
     task = ShapeVAETask(net, beta_kl=1e-5, lr=1e-3, kl_warmup_steps=50)
     trainer = L.Trainer(max_steps=len(batches), accelerator="cpu", devices=1, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,

@@ -98,6 +98,10 @@ def test_bad_settings_are_named():
         SelectionConfig(mirror_tolerance=2.0)
     with pytest.raises(ValueError, match="mirror_quantile"):
         SelectionConfig(mirror_quantile=-0.1)
+    with pytest.raises(ValueError, match="far_side must be one of mirror, decoded"):
+        SelectionConfig(far_side="decode")
+    with pytest.raises(ValueError, match="needs a model with a shape network"):
+        far_side(np.zeros((10, 3)), np.ones(3), SelectionConfig(far_side="decoded"))
 
 
 class _CountingFlat:
@@ -242,3 +246,32 @@ def test_a_single_view_draws_its_own_candidates_per_grasp(cube_cloud, monkeypatc
     assert selection_override(2) == {"oversample": 2, "view_oversample": None}
     with pytest.raises(ValueError, match="view_oversample must be a positive integer"):
         SelectionConfig(view_oversample=0)
+
+
+def test_a_view_checked_against_its_decoded_far_side(tiny_grasp_ebm_ckpt, tiny_dataset,
+                                                     monkeypatch):
+    """far_side "decoded": the selection checks a view's grasps against the points the shape
+    model decodes away from the seen ones (vsigd.shape.completion), computed once per view."""
+    from vsigd.data.objects import read_object
+    from vsigd.data.shards import ShardReader, load_manifest, split_objects
+    from vsigd.sampling import selection as selection_module
+    from vsigd.tasks.checkpoints import load_task
+
+    task = load_task(tiny_grasp_ebm_ckpt, "grasp_ebm")
+    object_id, shard = split_objects(load_manifest(tiny_dataset), "train")[0]
+    obj = read_object(ShardReader(tiny_dataset).group(shard, object_id), object_id)
+    seen = []
+    real = selection_module.far_side
+
+    def recording(cloud, viewpoint, config, shape_net=None, device="cpu"):
+        out = real(cloud, viewpoint, config, shape_net, device)
+        seen.append((config.far_side, shape_net, out))
+        return out
+
+    monkeypatch.setattr("vsigd.sampling.grasp_sampler.far_side", recording)
+    config = SelectionConfig(oversample=2, far_side="decoded", view_oversample=None)
+    grasps, scores = task.sample_grasps([obj.cloud(view=0)], 4, selection=config,
+                                        viewpoints=[obj.camera_poses[0, :3, 3]])
+    assert grasps.shape == (1, 4, 4, 4) and np.isfinite(scores).all()
+    assert len(seen) == 1 and seen[0][0] == "decoded" and seen[0][1] is task.shape_net
+    assert seen[0][2].ndim == 2 and seen[0][2].shape[1] == 3

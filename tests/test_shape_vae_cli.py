@@ -129,19 +129,29 @@ def test_evaluate_shapes_compares_models_on_a_split(tiny_shape_vae_ckpt, tiny_da
     out = tmp_path / "shapes"
     rc = cli.main(["evaluate-shapes", "--ckpt", f"a={tiny_shape_vae_ckpt}", "--ckpt",
                    f"b={tiny_shape_vae_ckpt}", "--data", str(tiny_dataset), "--split", "train",
-                   "--limit", "2", "--resolution", "24", "--num-points", "512",
-                   "--out", str(out)])
+                   "--limit", "2", "--resolution", "24", "--num-points", "512,128",
+                   "--view", "0", "--out", str(out)])
     assert rc == 0
     with open(out / "shapes.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 4 and {r["model"] for r in rows} == {"a", "b"}
+    # 2 objects x 3 inputs x 2 models
+    assert len(rows) == 12 and {r["model"] for r in rows} == {"a", "b"}
+    assert {r["input"] for r in rows} == {"512 points", "128 points", "single view"}
     summary = json.loads((out / "summary.json").read_text())
-    a, b = summary["models"]["a"], summary["models"]["b"]
-    assert a["objects"] == 2 and a["failures"] == b["failures"]  # same weights, same answers
+    for kind in ("512 points", "128 points", "single view"):
+        a, b = summary["models"]["a"][kind], summary["models"]["b"][kind]
+        assert a["objects"] == 2 and a["failures"] == b["failures"]  # same weights, same answers
+        assert a["fscore_5mm"] == b["fscore_5mm"] and 0 <= a["fscore_5mm"] <= 1
+        assert a["fscore_2mm"] <= a["fscore_5mm"]  # a looser threshold never scores lower
     for r in rows:  # a tiny model's surface, where it has one, is centimetres from the truth
         if r["failed"] == "0":
             assert 0 < float(r["cd_mm"]) < 200 and float(r["uhd_mm"]) >= 0
-    assert "CD mm" in capsys.readouterr().out
+            assert int(r["components"]) >= 1 and 0 <= float(r["normal_consistency"]) <= 1
+        else:  # a failed extraction still counts, with nothing found
+            assert float(r["fscore_5mm"]) == 0 and r["closed"] == "0"
+    assert "CD-L1 mm" in capsys.readouterr().out
+    assert (out / "summary.md").read_text().count("| a |") == 3
+    assert (out / "reconstructions_a.png").stat().st_size > 0
     missing = cli.main(["evaluate-shapes", "--ckpt", str(tmp_path / "none.ckpt"), "--data",
                         str(tiny_dataset), "--out", str(out)])
     assert missing == 1 and "none.ckpt" in capsys.readouterr().err

@@ -17,7 +17,7 @@ model:
     net:
       class_path: vsigd.nets.shape_vae.TriplaneShapeVAE
       init_args: {channels: 8, resolution: 8, pointnet_hidden: 16, pointnet_blocks: 2,
-                  vae_hidden: 16, latent_channels: 4, siren_hidden: 32, siren_layers: 2}
+                  vae_hidden: 16, latent_channels: 4, decoder_hidden: 32, decoder_layers: 2}
 data:
   class_path: vsigd.data.shape_data.ShapeDataModule
   init_args:

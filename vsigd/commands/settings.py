@@ -7,8 +7,10 @@ import argparse
 
 
 def key_value_settings(text: str) -> dict:
-    """``a=1,b=0.5,c=false,d=none`` -> {"a": 1, "b": 0.5, "c": False, "d": None} (numbers as
-    int or float, true / false as booleans, none / null as None: a setting switched off)."""
+    """``a=1,b=0.5,c=false,d=none,e=decoded`` -> {"a": 1, "b": 0.5, "c": False, "d": None,
+    "e": "decoded"} (numbers as int or float, true / false as booleans, none / null as None: a
+    setting switched off, a word as a name: one of a setting's choices, checked by its
+    config)."""
     out = {}
     for item in filter(None, (t.strip() for t in text.split(","))):
         key, sep, value = item.partition("=")
@@ -20,9 +22,12 @@ def key_value_settings(text: str) -> dict:
         if value.lower() in ("none", "null"):
             out[key] = None
             continue
+        if value.isidentifier():
+            out[key] = value
+            continue
         try:
             out[key] = int(value) if value.lstrip("-").isdigit() else float(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{key}: expected a number, true/false or none, "
-                                             f"got {value!r}") from None
+            raise argparse.ArgumentTypeError(f"{key}: expected a number, true/false, none or a "
+                                             f"name, got {value!r}") from None
     return out

@@ -20,6 +20,7 @@ from vsigd.data.items import (  # noqa: F401
     PointCountCollate,
     SplitDataModule,
     random_rotation,
+    rotation_kind,
 )
 from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
 from vsigd.geometry.normalization import Normalization
@@ -39,7 +40,7 @@ def draw_cloud(group, spec: CloudSpec, count: int, rng: np.random.Generator) -> 
 
 class ShapeSDFDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_queries: int = 4096,
-                 cloud: CloudSpec | None = None, rotate: bool = True, repeats: int = 1,
+                 cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0):
         self.root = root
         self.objects = split_objects(load_manifest(root), split)
@@ -48,7 +49,8 @@ class ShapeSDFDataset(ObjectItems):
         self.reader = ShardReader(root)
         self.num_points, self.num_queries = num_points, num_queries
         self.cloud = cloud or CloudSpec()
-        self.rotate, self.repeats, self.seed = rotate, repeats, seed
+        self.rotate = rotation_kind(rotate)
+        self.repeats, self.seed = repeats, seed
         self.training = split == "train"
 
     def __getitem__(self, index: int) -> dict:
@@ -61,8 +63,8 @@ class ShapeSDFDataset(ObjectItems):
         take = np.sort(rng.choice(len(sdf_points), self.num_queries, replace=False))
         queries = stored.to_metric(sdf_points[take].astype(np.float64))
         sdf = group["sdf/values"][take].astype(np.float64) * stored.scale  # metres
-        if self.rotate and self.training:
-            R = random_rotation(rng)
+        if self.rotate != "none" and self.training:
+            R = random_rotation(rng, self.rotate)
             points = (points - stored.center) @ R.T + stored.center
             queries = (queries - stored.center) @ R.T + stored.center
         norm = Normalization.fit(points)
@@ -77,7 +79,7 @@ class ShapeSDFDataset(ObjectItems):
 class ShapeDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_queries: int = 4096,
-                 cloud: str = "full", partial_prob: float = 0.5, rotate: bool = True,
+                 cloud: str = "full", partial_prob: float = 0.5, rotate: bool | str = True,
                  repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None):
         """
         Args:
@@ -88,6 +90,9 @@ class ShapeDataModule(SplitDataModule):
                 one model for sparse and dense clouds).
             num_queries: SDF samples per object per item.
             cloud: "full", "partial" (rendered single views) or "mixed".
+            rotate: the training items' random rotation about the object's centre: true or
+                "so3" (any), "z" (about the vertical: clouds come z-up at inference, as the
+                grasp model's do) or false / "none".
             repeats: items per object per epoch (small datasets get useful epoch lengths).
         """
         super().__init__()

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from vsigd.nets.local_decoder import LocalDecoder
 from vsigd.nets.plane_vae import PlaneVAE, gaussian_kl, reparameterize
 from vsigd.nets.pointnet import LocalPoolPointNet
 from vsigd.nets.siren import Siren
@@ -34,6 +35,9 @@ class ShapePosterior:
         return gaussian_kl(self.mu, self.logvar)
 
 
+DECODERS = {"siren": Siren, "relu": LocalDecoder}
+
+
 class TriplaneShapeVAE(nn.Module):
     """Sizes default to a CPU-trainable model; Diffusion-SDF's are resolution 64, 256 channels.
 
@@ -43,15 +47,17 @@ class TriplaneShapeVAE(nn.Module):
         pointnet_hidden, pointnet_blocks: width and depth of Psi.
         vae_hidden, latent_channels, vae_downsample: Theta (latent is (3, Z, R/2^d, R/2^d)).
         init_logvar: Theta's initial posterior log-variance (vsigd.nets.plane_vae.PlaneVAE).
-        siren_hidden, siren_layers: Phi.
+        decoder: Phi, "siren" (the paper's SIREN, vsigd.nets.siren) or "relu" (ConvONet's
+            small ReLU decoder with the features at every block, vsigd.nets.local_decoder).
+        decoder_hidden, decoder_layers: Phi's width and depth (SIREN layers or ReLU blocks).
     """
 
     kind = "triplane"
 
     def __init__(self, channels: int = 32, resolution: int = 32, pointnet_hidden: int = 64,
                  pointnet_blocks: int = 3, vae_hidden: int = 64, latent_channels: int = 8,
-                 vae_downsample: int = 2, siren_hidden: int = 128, siren_layers: int = 4,
-                 init_logvar: float = -6.0):
+                 vae_downsample: int = 2, decoder: str = "siren", decoder_hidden: int = 128,
+                 decoder_layers: int = 4, init_logvar: float = -6.0):
         super().__init__()
         if resolution % (2**vae_downsample):
             raise ValueError(f"resolution {resolution} must be divisible by 2**vae_downsample "
@@ -59,7 +65,10 @@ class TriplaneShapeVAE(nn.Module):
         self.channels = channels
         self.encoder = LocalPoolPointNet(channels, pointnet_hidden, resolution, pointnet_blocks)
         self.vae = PlaneVAE(channels, vae_hidden, latent_channels, vae_downsample, init_logvar)
-        self.decoder = Siren(3, 1, siren_hidden, siren_layers, feature_dim=channels)
+        if decoder not in DECODERS:
+            raise ValueError(f"decoder {decoder!r} is not one of {', '.join(DECODERS)}")
+        self.decoder = DECODERS[decoder](3, 1, decoder_hidden, decoder_layers,
+                                         feature_dim=channels)
 
     @property
     def feature_dim(self) -> int:

@@ -17,6 +17,7 @@ from matplotlib import colors as mcolors
 
 from vsigd.plots.grasp_scene import GraspScene
 from vsigd.plots.grasps import MARKER_SEGMENTS, gripper_segments
+from vsigd.plots.mesh_display import coarsened_faces
 from vsigd.utils.files import atomic_path
 
 MAX_POINTS = 3000  # cloud points on the page: a shape reads fine and the page stays ~100 kB
@@ -35,10 +36,8 @@ def _finite_or_none(x):
 def _mesh_data(mesh, max_faces: int):
     if mesh is None or len(mesh.faces) == 0:
         return None
-    faces = np.asarray(mesh.faces)[:: max(1, int(np.ceil(len(mesh.faces) / max_faces)))]
-    used, faces = np.unique(faces, return_inverse=True)  # keep only the vertices still used
-    return {"vertices": _rounded(np.asarray(mesh.vertices)[used]),
-            "faces": faces.reshape(-1, 3).tolist()}
+    vertices, faces = coarsened_faces(mesh.vertices, mesh.faces, max_faces)
+    return {"vertices": _rounded(vertices), "faces": np.asarray(faces).tolist()}
 
 
 def scene_data(scene: GraspScene, max_points: int = MAX_POINTS,

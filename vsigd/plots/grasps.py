@@ -11,6 +11,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
 
 from vsigd.geometry.gripper import FINGERTIP_Z, MAX_OPENING, PALM_TOP_Z  # noqa: E402
 from vsigd.plots.figures import save_figure  # noqa: E402
+from vsigd.plots.mesh_display import coarsened_faces  # noqa: E402
 
 _HALF = MAX_OPENING / 2
 # ACRONYM's gripper marker in the gripper frame: stem, palm bar, two fingers.
@@ -37,8 +38,8 @@ def draw_grasps(ax, mesh, grasps, success=None, max_grasps: int = 30, max_faces:
     """
     extent = [np.zeros((0, 3))]
     if mesh is not None:
-        faces = mesh.faces[:: max(1, len(mesh.faces) // max_faces)]
-        ax.plot_trisurf(*mesh.vertices.T, triangles=faces, color="0.75", alpha=0.5, linewidth=0)
+        vertices, faces = coarsened_faces(mesh.vertices, mesh.faces, max_faces)
+        ax.plot_trisurf(*vertices.T, triangles=faces, color="0.75", alpha=0.5, linewidth=0)
         extent.append(mesh.vertices)
     if points is not None and len(points):
         ax.scatter(*np.asarray(points).T, s=1.5, c="0.4", linewidths=0, depthshade=False)

@@ -86,8 +86,10 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
             return _views_apart(energy_model, clouds, num, viewpoints, kwargs)
         selection = selection.for_views()
 
-    # each view's mirrored far side, once: the selection checks it, GrOpt's costs may see it
-    fars = [far_side(c, v, selection) for c, v in zip(clouds, viewpoints, strict=True)]
+    # each view's far side, once: the selection checks it, GrOpt's costs may see it
+    shape_net = getattr(energy_model, "shape_net", None)
+    fars = [far_side(c, v, selection, shape_net, device)
+            for c, v in zip(clouds, viewpoints, strict=True)]
     gropt_clouds = clouds
     if gripper_sdf is not None and (gropt or GrOptConfig()).far_side:
         gropt_clouds = [c if f is None else np.concatenate([c, f])

@@ -37,6 +37,8 @@ from vsigd.geometry import gripper
 from vsigd.geometry.hand_occupancy import points_inside_hand
 from vsigd.geometry.mirror_completion import mirror_far_side
 
+FAR_SIDES = ("mirror", "decoded")
+
 
 @dataclass(frozen=True)
 class SelectionConfig:
@@ -56,6 +58,10 @@ class SelectionConfig:
     # docs/results.md "The far side of a single view")
     mirror_tolerance: float | None = 0.01
     mirror_quantile: float = 0.95
+    # what a single view's far side is taken to be: "mirror" (the seen points mirrored,
+    # vsigd.geometry.mirror_completion) or "decoded" (the shape model's decoded surface away
+    # from the seen points, vsigd.shape.completion; a model with a shape network only)
+    far_side: str = "mirror"
     # candidates per grasp for a single view (a cloud given with its viewpoint; None: as
     # ``oversample``): the mirror check rejects more of a view's candidates than the cloud
     # check does of a whole cloud's, so a view draws more. 8, chosen on the ACRONYM
@@ -71,6 +77,9 @@ class SelectionConfig:
                                                 self.max_oversample < self.oversample):
             raise ValueError(f"selection: max_oversample must be an integer of at least "
                              f"oversample ({self.oversample}), got {self.max_oversample!r}")
+        if self.far_side not in FAR_SIDES:
+            raise ValueError(f"selection: far_side must be one of {', '.join(FAR_SIDES)}, got "
+                             f"{self.far_side!r}")
         for name in ("max_points_in_hand", "min_points_between"):
             if getattr(self, name) < 0:
                 raise ValueError(f"selection: {name} must be >= 0, got {getattr(self, name)}")
@@ -103,12 +112,20 @@ class SelectionConfig:
                        max_oversample=max(self.refill_limit, self.view_oversample))
 
 
-def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None,
-             config: SelectionConfig) -> np.ndarray | None:
-    """The mirrored far side of a single-view ``cloud`` seen from ``viewpoint`` (the camera
-    centre (3,) in its frame; None for a cloud that is not a view: None)."""
+def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None, config: SelectionConfig,
+             shape_net=None, device="cpu") -> np.ndarray | None:
+    """The far side of a single-view ``cloud`` seen from ``viewpoint`` (the camera centre (3,)
+    in its frame; None for a cloud that is not a view: None): mirrored, or with
+    ``config.far_side`` "decoded" the surface ``shape_net`` decodes away from the seen points."""
     if viewpoint is None:
         return None
+    if config.far_side == "decoded":
+        if shape_net is None:
+            raise ValueError("selection: far_side 'decoded' needs a model with a shape network "
+                             "(the oracle has none); use far_side 'mirror'")
+        from vsigd.shape.completion import decoded_far_side
+
+        return decoded_far_side(shape_net, cloud, device=device)
     return mirror_far_side(cloud, viewpoint, config.mirror_quantile)
 
 

@@ -22,13 +22,12 @@ from torchmetrics.classification import BinaryAccuracy, BinaryAUROC, MulticlassA
 from vsigd.geometry.normalization import Normalization
 from vsigd.nets.conditioned_energy import conditioning_inputs, hand_features, input_width
 from vsigd.nets.grasp_critic import GraspCriticNet
-from vsigd.tasks.base import BaseTask
-from vsigd.tasks.shape_conditioning import resolve_shape_model
+from vsigd.tasks.shape_conditioning import ShapeConditionedTask, resolve_shape_model
 
 SPLITS = ("train", "val", "test")
 
 
-class GraspCriticTask(BaseTask):
+class GraspCriticTask(ShapeConditionedTask):
     stage = "grasp_critic"
     monitor = "val/bce"
 
@@ -69,11 +68,6 @@ class GraspCriticTask(BaseTask):
         super().train(mode)
         self.shape_net.eval()  # frozen, never trained
         return self
-
-    def on_save_checkpoint(self, checkpoint):
-        super().on_save_checkpoint(checkpoint)
-        if self.shape_config is not None:  # the weights are in the state dict
-            checkpoint["hyper_parameters"]["shape_config"] = self.shape_config
 
     # --- the critic: shape code -> features at the hand -> logit ----------------------------
 

@@ -28,11 +28,10 @@ from vsigd.sampling.grasp_sampler import sample_grasps
 from vsigd.sampling.gropt import GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig
 from vsigd.sampling.selection import SelectionConfig
-from vsigd.tasks.base import BaseTask
-from vsigd.tasks.shape_conditioning import resolve_shape_model
+from vsigd.tasks.shape_conditioning import ShapeConditionedTask, resolve_shape_model
 
 
-class GraspEBMTask(BaseTask):
+class GraspEBMTask(ShapeConditionedTask):
     stage = "grasp_ebm"
     monitor = "val/dsm_loss"
 
@@ -93,11 +92,6 @@ class GraspEBMTask(BaseTask):
         if not self.finetune_shape:
             self.shape_net.eval()
         return self
-
-    def on_save_checkpoint(self, checkpoint):
-        super().on_save_checkpoint(checkpoint)
-        if self.shape_config is not None:  # the weights are in the state dict
-            checkpoint["hyper_parameters"]["shape_config"] = self.shape_config
 
     # --- the conditioned energy (vsigd.nets.conditioned_energy) -------------------------------
 

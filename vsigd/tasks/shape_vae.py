@@ -12,13 +12,24 @@ from vsigd.tasks.base import BaseTask
 SIGN_MARGIN = 0.01
 
 
+def clamped_l1(pred: torch.Tensor, target: torch.Tensor, clamp: float | None) -> torch.Tensor:
+    """|pred - target| where |target| < clamp; beyond it, how far pred falls short of the
+    clamp on the target's side (0 once past it). None: |pred - target| everywhere."""
+    error = (pred - target).abs()
+    if clamp is None:
+        return error
+    beyond = target.abs() >= clamp
+    short = torch.relu(clamp - torch.sign(target) * pred)
+    return torch.where(beyond, short, error)
+
+
 class ShapeVAETask(BaseTask):
     stage = "shape_vae"
     monitor = "val/sdf_l1"
 
     def __init__(self, net: nn.Module, beta_kl: float = 1e-5, lr: float = 1e-4,
                  weight_decay: float = 0.0, lr_schedule: str = "cosine", warmup_steps: int = 100,
-                 kl_warmup_steps: int = 300):
+                 kl_warmup_steps: int = 300, sdf_clamp: float | None = None):
         """
         Args:
             net: a shape model (vsigd.nets.shape_vae.TriplaneShapeVAE, vsigd.nets.vnn.VNNShapeVAE).
@@ -39,6 +50,9 @@ class ShapeVAETask(BaseTask):
         if kl_warmup_steps < 0:
             raise ValueError(f"kl_warmup_steps must be >= 0, got {kl_warmup_steps}")
         self.kl_warmup_steps = kl_warmup_steps
+        if sdf_clamp is not None and sdf_clamp <= 0:
+            raise ValueError(f"sdf_clamp must be > 0 or null, got {sdf_clamp}")
+        self.sdf_clamp = sdf_clamp
 
     def kl_weight(self, step: int) -> float:
         """The KL term's weight at a training step: 0 while an autoencoder, then a ramp."""
@@ -50,7 +64,7 @@ class ShapeVAETask(BaseTask):
     def _losses(self, batch, sample: bool, beta: float):
         pred, kl = self.net(batch["points"], batch["queries"], sample=sample)
         target = batch["sdf"]
-        l1 = (pred - target).abs().mean()
+        l1 = clamped_l1(pred, target, self.sdf_clamp).mean()
         far = target.abs() > SIGN_MARGIN
         sign_acc = ((pred < 0) == (target < 0))[far].float().mean()
         return {"loss": l1 + beta * kl, "sdf_l1": l1, "kl": kl, "sign_acc": sign_acc}
