@@ -1,7 +1,10 @@
-# Stage 1: ShapeVAE (PointNet -> triplanes -> VAE -> SDF decoder), sized to train on a CPU.
+# Stage 1: ShapeVAE (PointNet -> triplanes -> VAE -> SIREN SDF), sized to train on a CPU.
 #   python -m vsigd fit --config configs/shape_vae.yaml [data.init_args.root=data/demo]
-# The paper's SIREN decoder and 8 x 8 latent planes: add --config configs/shape_vae_paper.yaml.
 # Diffusion-SDF's sizes (GPU): resolution 64, 256 channels; see docs/results.md for the budget.
+# The shape model that decodes surfaces (CD 12.9 -> 5.8 mm on the ACRONYM test split) is
+# configs/shape_vae_completion.yaml, added on top of this one; it is not the default because
+# the GraspEBM trained on it held fewer grasps on validation (docs/results.md, "A shape model
+# that completes").
 seed_everything: 0
 run_dir: runs/shape_vae
 wandb: true
@@ -30,9 +33,6 @@ model:
     # "Shape inference on these objects"); the paper's VAE from the first step: 0 here and
     # net.init_args.init_logvar 0
     kl_warmup_steps: 300
-    # DeepSDF's clamp (normalised units, ~10% of the object's radius): the error counts in full
-    # near the surface and only by side beyond it (vsigd.tasks.shape_vae.clamped_l1)
-    sdf_clamp: 0.1
     net:
       class_path: vsigd.nets.shape_vae.TriplaneShapeVAE
       init_args:
@@ -42,15 +42,10 @@ model:
         pointnet_blocks: 3
         vae_hidden: 64
         latent_channels: 8
-        # 16 x 16 latent planes: at the paper's 8 x 8 (vae_downsample 2) the decoded surfaces
-        # were blobs a centimetre off (docs/results.md, "A shape model that completes")
-        vae_downsample: 1
-        # ConvONet's ReLU decoder, the features at every block: on the ACRONYM validation split
-        # it decoded closer and closed surfaces than the SIREN decoder at the same budget
-        # (docs/results.md, "A shape model that completes")
-        decoder: relu
-        decoder_hidden: 64
-        decoder_layers: 5
+        vae_downsample: 2
+        decoder: siren  # the paper's; "relu": configs/shape_vae_completion.yaml
+        decoder_hidden: 128
+        decoder_layers: 4
         init_logvar: -6.0  # the encoder's first sigma 0.05, below the latent's small initial means
 data:
   class_path: vsigd.data.shape_data.ShapeDataModule
@@ -62,7 +57,5 @@ data:
     num_queries: 4096
     cloud: mixed  # full-cloud subsets and rendered partial views, half each
     partial_prob: 0.5
-    # about the vertical: clouds come z-up at inference, as the grasp model's training clouds
-    # do (configs/grasp_ebm.yaml); the planes need not learn orientations no input has
-    rotate: z
+    rotate: true
     repeats: 4

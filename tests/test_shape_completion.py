@@ -127,9 +127,12 @@ def test_decoded_far_side_lies_on_the_unseen_faces(box_model):
     rng = np.random.default_rng(3)
     cloud = box_cloud(HELD_OUT_HALF, 128, rng, view=VIEW)
     surface = decoded_surface_points(box_model, cloud)
-    far = decoded_far_side(box_model, cloud, min_distance=0.005)
+    # 1 cm: beyond the gaps between a 128-point view's own points (about 6 mm apart), so what
+    # is left is what the camera did not see, not the surface between the points it did
+    far = decoded_far_side(box_model, cloud, min_distance=0.01)
     assert len(surface) > 200 and 0 < len(far) < len(surface)
     # on the surface: within 3 mm of the true box's (the reconstruction's CD bound above; the
-    # decoded box's rounded edges lie farther), on the unseen side of its centre
+    # decoded box's rounded edges lie farther), and on the faces the camera did not see
     assert np.abs(box_sdf(far, HELD_OUT_HALF)).mean() < 0.003
-    assert (far @ VIEW < 0).mean() > 0.8
+    face = np.argmax(np.abs(far) / HELD_OUT_HALF, axis=1)  # the face each point is nearest
+    assert (far[np.arange(len(far)), face] < 0).mean() > 0.8  # -x, -y, -z: the unseen three
