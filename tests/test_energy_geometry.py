@@ -86,3 +86,15 @@ def test_raw_cloud_distances_move_with_the_points():
     torch.testing.assert_close(sparse[..., 0], dense[..., 0])  # the decoded SDF: the same
     gap_mm = (sparse[..., 1] - dense[..., 1]).abs().max() * norms[0].scale * 1000
     assert gap_mm > 2.0, gap_mm  # the distance to the cloud: millimetres apart
+
+
+def test_the_feature_gain_scales_the_shape_features_alone():
+    clouds, norms = _box_clouds()
+    shape = DecodesOneBox(HALF / norms[0].scale)
+    T = _poses(np.random.default_rng(0))
+    points = GraspEnergyNet(num_points=8).points_gripper
+    scale = torch.tensor([norms[0].scale], dtype=torch.float32)
+    plain, gained = (hand_features(shape, None, T, scale, points, positions=True,
+                                   sdf_values=True, feature_gain=g) for g in (1.0, 5.0))
+    torch.testing.assert_close(gained[..., :4], plain[..., :4])  # coordinates and decoded SDF
+    torch.testing.assert_close(gained[..., 4:], 5.0 * plain[..., 4:])  # the shape features
