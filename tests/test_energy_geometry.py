@@ -71,7 +71,9 @@ def test_the_inferred_shape_reads_the_same_from_128_and_1024_points():
     torch.testing.assert_close(sparse, dense)
 
 
-def test_raw_cloud_distances_move_with_the_points():
+def _hand_inputs(with_cloud: bool = False, **kwargs):
+    """(the box clouds' normalisations, hand_features of the 128- and 1024-point clouds, with
+    the clouds themselves when ``with_cloud``)."""
     clouds, norms = _box_clouds()
     shape = DecodesOneBox(HALF / norms[0].scale)
     T = _poses(np.random.default_rng(0))
@@ -80,21 +82,20 @@ def test_raw_cloud_distances_move_with_the_points():
     inputs = []
     for cloud, norm in zip(clouds, norms, strict=True):
         normalised = torch.as_tensor(norm.to_normalized(cloud), dtype=torch.float32)[None]
-        inputs.append(hand_features(shape, None, T, scale, points, positions=False,
-                                    sdf_values=True, cloud=normalised))
-    sparse, dense = inputs
+        inputs.append(hand_features(shape, None, T, scale, points,
+                                    cloud=normalised if with_cloud else None, **kwargs))
+    return norms, inputs
+
+
+def test_raw_cloud_distances_move_with_the_points():
+    norms, (sparse, dense) = _hand_inputs(positions=False, sdf_values=True, with_cloud=True)
     torch.testing.assert_close(sparse[..., 0], dense[..., 0])  # the decoded SDF: the same
     gap_mm = (sparse[..., 1] - dense[..., 1]).abs().max() * norms[0].scale * 1000
     assert gap_mm > 2.0, gap_mm  # the distance to the cloud: millimetres apart
 
 
 def test_the_feature_gain_scales_the_shape_features_alone():
-    clouds, norms = _box_clouds()
-    shape = DecodesOneBox(HALF / norms[0].scale)
-    T = _poses(np.random.default_rng(0))
-    points = GraspEnergyNet(num_points=8).points_gripper
-    scale = torch.tensor([norms[0].scale], dtype=torch.float32)
-    plain, gained = (hand_features(shape, None, T, scale, points, positions=True,
-                                   sdf_values=True, feature_gain=g) for g in (1.0, 5.0))
+    _, (plain, _) = _hand_inputs(positions=True, sdf_values=True)
+    _, (gained, _) = _hand_inputs(positions=True, sdf_values=True, feature_gain=5.0)
     torch.testing.assert_close(gained[..., :4], plain[..., :4])  # coordinates and decoded SDF
     torch.testing.assert_close(gained[..., 4:], 5.0 * plain[..., 4:])  # the shape features
