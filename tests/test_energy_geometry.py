@@ -93,9 +93,3 @@ def test_raw_cloud_distances_move_with_the_points():
     gap_mm = (sparse[..., 1] - dense[..., 1]).abs().max() * norms[0].scale * 1000
     assert gap_mm > 2.0, gap_mm  # the distance to the cloud: millimetres apart
 
-
-def test_the_feature_gain_scales_the_shape_features_alone():
-    _, (plain, _) = _hand_inputs(positions=True, sdf_values=True)
-    _, (gained, _) = _hand_inputs(positions=True, sdf_values=True, feature_gain=5.0)
-    torch.testing.assert_close(gained[..., :4], plain[..., :4])  # coordinates and decoded SDF
-    torch.testing.assert_close(gained[..., 4:], 5.0 * plain[..., 4:])  # the shape features

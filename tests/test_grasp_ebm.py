@@ -291,9 +291,8 @@ def test_cloud_offsets_say_which_side_of_the_hand_the_surface_is(tiny_shape_vae_
 
 @pytest.mark.parametrize("inputs", [{}, {"sdf_values": True},
                                     {"cloud_distance": True, "cloud_offset": True}])
-@pytest.mark.parametrize("gain", [1.0, 5.0])  # shape_feature_gain: both paths scale alike
 def test_the_samplers_energy_maps_the_planes_once_and_equals_the_trained_one(
-        tiny_shape_vae_ckpt, inputs, gain):
+        tiny_shape_vae_ckpt, inputs):
     from vsigd.diffusion.lie import lie_score
     from vsigd.diffusion.schedule import NoiseSchedule
     from vsigd.geometry.normalization import Normalization
@@ -304,7 +303,7 @@ def test_the_samplers_energy_maps_the_planes_once_and_equals_the_trained_one(
     shape = load_task(tiny_shape_vae_ckpt, "shape_vae").net.eval()
     net = GraspEnergyNet("pads", 4, hidden=32, layers=4, dropout=0.0, film_rank=8,
                          **inputs).eval()
-    energy = ConditionedEnergy(shape, net, NoiseSchedule(0.01, 0.74, 10), feature_gain=gain)
+    energy = ConditionedEnergy(shape, net, NoiseSchedule(0.01, 0.74, 10))
     width = energy.input_width
     net(torch.zeros(1, net.num_points, width), torch.zeros(1))
     torch.nn.init.normal_(net.film[1].weight, std=0.1)  # a FiLM that modulates

@@ -68,7 +68,7 @@ def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
                   points_gripper: torch.Tensor, positions: bool,
                   sdf_values: bool = False, cloud: torch.Tensor | None = None,
-                  cloud_offset: bool = False, feature_gain: float = 1.0) -> torch.Tensor:
+                  cloud_offset: bool = False) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
     T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
     with the queries' normalised coordinates first when ``positions``, then the shape model's
@@ -76,12 +76,11 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
     the objects' normalised clouds ``cloud`` (B, M, 3), each query's distance to the nearest
     cloud point (normalised units), and with ``cloud_offset`` the vector to that point in the
     gripper's frame (which side of a pad the surface lies on: an unsigned distance reads the
-    same for a pad just outside a wall and one just inside it). The shape features come times
-    ``feature_gain`` (GraspEBMTask's ``shape_feature_gain``)."""
+    same for a pad just outside a wall and one just inside it)."""
     flat, parts = _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions,
                                 sdf_values, cloud, cloud_offset)
-    features = shape_net.features(code, flat).view(*T_ctr_grasp.shape[:2], len(points_gripper), -1)
-    parts.append(features * feature_gain if feature_gain != 1.0 else features)
+    parts.append(shape_net.features(code, flat).view(*T_ctr_grasp.shape[:2],
+                                                      len(points_gripper), -1))
     return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
 
@@ -138,11 +137,9 @@ def conditioning_inputs(encode, clouds, norms, rng, device):
 
 
 class ConditionedEnergy:
-    def __init__(self, shape_net, net, schedule: NoiseSchedule, finetune_shape: bool = False,
-                 feature_gain: float = 1.0):
+    def __init__(self, shape_net, net, schedule: NoiseSchedule, finetune_shape: bool = False):
         self.shape_net, self.net, self.schedule = shape_net, net, schedule
         self.finetune_shape = finetune_shape
-        self.feature_gain = feature_gain
 
     @property
     def input_width(self) -> int:
@@ -168,7 +165,7 @@ class ConditionedEnergy:
                                  self.net.points_gripper, self.net.positions,
                                  self.net.sdf_values,
                                  cloud if self.net.cloud_distance else None,
-                                 self.net.cloud_offset, self.feature_gain)
+                                 self.net.cloud_offset)
         sigma, level = self._noise_level(sigma, features, B, N)
         return self.net(features, level) / sigma
 
@@ -198,7 +195,7 @@ class ConditionedEnergy:
         net = self.net
         weight, bias = net.point_map.weight, net.point_map.bias
         feature_dim = self.shape_net.feature_dim
-        mapped = self.shape_net.mapped_planes(code, weight[:, -feature_dim:] * self.feature_gain)
+        mapped = self.shape_net.mapped_planes(code, weight[:, -feature_dim:])
         other_weight = weight[:, :-feature_dim]
         if not net.cloud_distance:
             cloud = None

@@ -43,8 +43,7 @@ class GraspEBMTask(ShapeConditionedTask):
                  weighting: str = "sigma", sampler: LangevinConfig | None = None,
                  gropt: GrOptConfig | None = None, selection: SelectionConfig | None = None,
                  ema_decay: float = 0.0, lr: float = 1e-3, weight_decay: float = 0.0,
-                 lr_schedule: str = "cosine", warmup_steps: int = 100,
-                 shape_feature_gain: float = 1.0):
+                 lr_schedule: str = "cosine", warmup_steps: int = 100):
         """
         Args:
             net: the energy network (vsigd.nets.grasp_energy.GraspEnergyNet).
@@ -61,11 +60,6 @@ class GraspEBMTask(ShapeConditionedTask):
             ema_decay: keep an exponential moving average of the energy network's weights
                 (``torch.optim.swa_utils``), updated every step, for validation and sampling;
                 0 samples with the raw weights.
-            shape_feature_gain: the shape features are read times this: about the inverse of
-                the shape model's decoded-plane std, so that they enter the energy at the scale
-                of the coordinates and cloud distances beside them (the completing shape model's
-                planes have std 0.21 against the default's 1.05; docs/results.md, "A shape
-                model that completes"). 1: as the shape model gives them.
         """
         super().__init__(lr, weight_decay, lr_schedule, warmup_steps)
         if weighting not in WEIGHTINGS:
@@ -76,9 +70,6 @@ class GraspEBMTask(ShapeConditionedTask):
         self.shape_net = shape_net
         self.finetune_shape = finetune_shape
         self.shape_net.requires_grad_(finetune_shape)
-        if not shape_feature_gain > 0:
-            raise ValueError(f"shape_feature_gain must be > 0, got {shape_feature_gain}")
-        self.shape_feature_gain = shape_feature_gain
         self.net = net
         self.schedule = NoiseSchedule(sigma_min, sigma_max, num_levels, level_power)
         with torch.no_grad():  # fixes the lazy per-point map's input width to the shape model's
@@ -108,8 +99,7 @@ class GraspEBMTask(ShapeConditionedTask):
         """E(T, sigma | object) over this task's networks; ``averaged``: with the EMA weights
         (when the task keeps them)."""
         net = self.ema.module if averaged and self.ema is not None else self.net
-        return ConditionedEnergy(self.shape_net, net, self.schedule, self.finetune_shape,
-                                 self.shape_feature_gain)
+        return ConditionedEnergy(self.shape_net, net, self.schedule, self.finetune_shape)
 
     def on_train_batch_end(self, outputs, batch, batch_idx):
         if self.ema is not None:
