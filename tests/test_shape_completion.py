@@ -136,17 +136,3 @@ def test_decoded_far_side_lies_on_the_unseen_faces(box_model):
     assert np.abs(box_sdf(far, HELD_OUT_HALF)).mean() < 0.003
     face = np.argmax(np.abs(far) / HELD_OUT_HALF, axis=1)  # the face each point is nearest
     assert (far[np.arange(len(far)), face] < 0).mean() > 0.8  # -x, -y, -z: the unseen three
-
-
-def test_log_uniform_point_counts_train_sparse_clouds_as_often_as_dense_ones():
-    from vsigd.data.items import PointCountCollate
-
-    torch.manual_seed(0)
-    items = [{"points": torch.zeros(2048, 3)}]
-    for draw, sparse_share in (("uniform", 128 / 1921), ("log_uniform", 0.25)):
-        collate = PointCountCollate([128, 2048], draw)
-        sizes = np.array([collate(items)["points"].shape[1] for _ in range(4000)])
-        assert sizes.min() >= 128 and sizes.max() <= 2048
-        assert abs((sizes < 256).mean() - sparse_share) < 0.03, (draw, (sizes < 256).mean())
-    with pytest.raises(ValueError, match="point_count_draw must be one of uniform, log_uniform"):
-        PointCountCollate([128, 2048], "log")

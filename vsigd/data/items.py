@@ -61,34 +61,21 @@ class ObjectItems(Dataset):
         return np.random.default_rng([self.seed, index])  # the same items every validation
 
 
-POINT_COUNT_DRAWS = ("uniform", "log_uniform")
-
-
 class PointCountCollate:
-    """Stacks items; with a (min, max) range, cuts every cloud of a batch to one random size,
-    drawn uniformly ("uniform") or uniformly in its logarithm ("log_uniform": as many batches
-    of 128-256 points as of 1024-2048, where a uniform draw over 128-2048 gives 1 in 15).
+    """Stacks items; with a (min, max) range, cuts every cloud of a batch to one random size.
 
     Items carry random subsets, so keeping the first n points is itself a random subset.
     """
 
-    def __init__(self, num_points, draw: str = "uniform"):
+    def __init__(self, num_points):
         self.range = (num_points, num_points) if isinstance(num_points, int) else tuple(
             num_points)
-        if draw not in POINT_COUNT_DRAWS:
-            raise ValueError(f"point_count_draw must be one of {', '.join(POINT_COUNT_DRAWS)}, "
-                             f"got {draw!r}")
-        self.draw = draw
 
     def __call__(self, items):
         batch = torch.utils.data.default_collate(items)
         lo, hi = self.range
         if hi > lo:
-            if self.draw == "log_uniform":
-                u = float(torch.rand(()))
-                n = int(round(lo * (hi / lo) ** u))
-            else:
-                n = int(torch.randint(lo, hi + 1, ()).item())
+            n = int(torch.randint(lo, hi + 1, ()).item())
             batch["points"] = batch["points"][:, :n]
         return batch
 
@@ -98,11 +85,10 @@ class SplitDataModule(L.LightningDataModule):
     ``_dataset(split, repeats)`` and set ``self.collate``. Training batches go through the
     collate (random cloud sizes); evaluation batches keep full clouds, fixed."""
 
-    def _set_clouds(self, num_points, cloud: str, partial_prob: float,
-                    point_count_draw: str = "uniform"):
+    def _set_clouds(self, num_points, cloud: str, partial_prob: float):
         """Which clouds items carry (CloudSpec) and the batch sizes they are cut to."""
         self.cloud = CloudSpec(cloud, partial_prob)
-        self.collate = PointCountCollate(num_points, point_count_draw)
+        self.collate = PointCountCollate(num_points)
         self.max_points = self.collate.range[1]
 
     def _dataset(self, split: str, repeats: int = 1, root=None):

@@ -80,8 +80,7 @@ class ShapeDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_queries: int = 4096,
                  cloud: str = "full", partial_prob: float = 0.5, rotate: bool | str = True,
-                 repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None,
-                 point_count_draw: str = "uniform"):
+                 repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -89,8 +88,6 @@ class ShapeDataModule(SplitDataModule):
                 validation is ``root``'s alone.
             num_points: encoder input size, or [min, max] to draw a size per batch (trains
                 one model for sparse and dense clouds).
-            point_count_draw: how that size is drawn, "uniform" or "log_uniform"
-                (vsigd.data.items.PointCountCollate).
             num_queries: SDF samples per object per item.
             cloud: "full", "partial" (rendered single views) or "mixed".
             rotate: the training items' random rotation about the object's centre: true or
@@ -100,7 +97,7 @@ class ShapeDataModule(SplitDataModule):
         """
         super().__init__()
         self.save_hyperparameters()
-        self._set_clouds(num_points, cloud, partial_prob, point_count_draw)
+        self._set_clouds(num_points, cloud, partial_prob)
 
     def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
