@@ -27,18 +27,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
-def _nearest(from_points: np.ndarray, to_points: np.ndarray) -> np.ndarray:
-    return cKDTree(np.asarray(to_points)).query(np.asarray(from_points), workers=-1)[0]
-
-
-def chamfer_distance(a: np.ndarray, b: np.ndarray) -> float:
-    return float(0.5 * (_nearest(a, b).mean() + _nearest(b, a).mean()))
-
-
-def unidirectional_hausdorff(from_points: np.ndarray, to_points: np.ndarray) -> float:
-    return float(_nearest(from_points, to_points).max())
-
-
 @dataclass(frozen=True)
 class SurfaceComparison:
     """Every metric of one reconstruction against the true surface (metres, m^2 for cd_l2)."""

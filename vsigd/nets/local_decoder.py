@@ -3,8 +3,9 @@
 ``h = W_p x``; per block ``h = block(h + W_c,i f)``; ``sdf = W_out relu(h)``. The plane
 features ``f`` join at every block (ConvONet's choice), so the query's local features steer the
 whole network, not only the first layer's phase as in the SIREN decoder. ConvONet's local
-features with such a decoder generalise from few training shapes; a SIREN decoder fitted on
-the ACRONYM subset decoded scattered fragments (docs/results.md, "Shape inference").
+features with such a decoder generalise from few training shapes; the SIREN decoder trained on
+the ACRONYM subset decoded blobs a centimetre off (docs/results.md, "A shape model that
+completes").
 """
 
 from __future__ import annotations

@@ -33,8 +33,6 @@ def plot_reconstructions(items, path, max_faces: int = 4000):
     return save_figure(fig, path)
 
 
-
-
 def _mesh_panel(ax, mesh, color, max_faces):
     if mesh is not None and len(mesh.faces):
         vertices, faces = coarsened_faces(mesh.vertices, mesh.faces, max_faces)

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from vsigd.shape.reconstruct import encode_point_cloud
+from vsigd.shape.reconstruct import encode_point_cloud, grid_points, sdf_grid
 
 # Grid points within this many cells of the zero level are projected onto it: a band one cell
 # wide on each side keeps every part of the surface at least one point per cell.
@@ -25,14 +25,12 @@ def decoded_surface_points(net, cloud_obj: np.ndarray, grid: int = 32,
     """(M, 3) metric points on the surface that ``net`` decodes from ``cloud_obj`` (metres);
     empty when the decoded SDF has no zero crossing."""
     code, norm = encode_point_cloud(net, cloud_obj, device)
-    axis = torch.linspace(-1, 1, grid, device=code.device)
-    points = torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), dim=-1).reshape(1, -1, 3)
-    with torch.no_grad():
-        sdf = net.sdf(code, points)[0]
+    points = grid_points(grid, code.device)
+    sdf = torch.as_tensor(sdf_grid(net, code, grid), device=code.device).reshape(-1)
     band = sdf.abs() < BAND_CELLS * 2 / (grid - 1)
     if not band.any():
         return np.zeros((0, 3))
-    near = points[:, band].clone().requires_grad_(True)
+    near = points[band][None].clone().requires_grad_(True)
     with torch.enable_grad():
         value = net.sdf(code, near)
         (grad,) = torch.autograd.grad(value.sum(), near)

@@ -27,11 +27,16 @@ def encode_point_cloud(net, points_obj: np.ndarray, device="cpu"):
     return code, norm
 
 
+def grid_points(resolution: int, device="cpu") -> torch.Tensor:
+    """(R^3, 3) points of a regular grid over [-1, 1]^3, indexed [x, y, z] (x slowest)."""
+    axis = torch.linspace(-1, 1, resolution, device=device)
+    return torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), dim=-1).reshape(-1, 3)
+
+
 @torch.no_grad()
 def sdf_grid(net, code, resolution: int = 64, chunk: int = 65536) -> np.ndarray:
     """(R, R, R) SDF (normalised units) at the grid points of [-1, 1]^3, indexed [x, y, z]."""
-    axis = torch.linspace(-1, 1, resolution, device=code.device)
-    grid = torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"), dim=-1).reshape(-1, 3)
+    grid = grid_points(resolution, code.device)
     values = [net.sdf(code, part[None])[0] for part in grid.split(chunk)]
     return torch.cat(values).reshape(resolution, resolution, resolution).float().cpu().numpy()
 
