@@ -199,7 +199,7 @@ def _run_pair(task):
 
 
 def _needs_simulator(cfg) -> bool:
-    return cfg.source.kind != "acronym"
+    return cfg.source.kind != "acronym" and cfg.grasps.num_candidates > 0
 
 
 # --- the build ----------------------------------------------------------------------------------

@@ -47,7 +47,8 @@ class MeshDirConfig:
     path: str = MISSING
     pattern: str = "*.obj"  # glob below `path`
     category: str | None = None  # None: each file's stem is its category (e.g. bunny)
-    limit: int | None = None  # first N files in sorted order
+    limit: int | None = None  # first N files in sorted order (after `skip`)
+    skip: int = 0  # leave out the first N files: those another dataset builds from
     scale: float | None = None  # multiply file units into metres ...
     size: float | None = None  # ... or rescale so the largest extent is this many metres
     split: str | None = None  # force a split (e.g. test for held-out scans)
@@ -119,6 +120,8 @@ class ViewConfig:
 @dataclass
 class GraspConfig:
     num_candidates: int = 1000  # collision-free candidates simulated per object (task minimum)
+    # 0: a shapes-only build, no grasps sampled or simulated (extra data for the shape model,
+    # vsigd's ShapeDataModule extra_train_roots; the grasp stages refuse it by name)
     max_attempts: int = 50  # stop after this many x num_candidates contacts (mugs need ~30)
     max_width: float = 0.076  # m: the Panda opens 0.08 m; 2 mm a side for the pads to close
     min_width: float = 0.002  # m: thinner "contacts" are ray self-hits
@@ -207,6 +210,7 @@ def check_config(cfg) -> None:
         need((d.scale is None) != (d.size is None), key, "give exactly one of scale (file "
              "units to metres) or size (largest extent in metres)")
         need(d.split is None or d.split in SPLITS, f"{key}.split", f"must be one of {SPLITS}")
+        need(d.skip >= 0, f"{key}.skip", "must be >= 0")
     need(cfg.pointcloud.full_points >= 4096, "pointcloud.full_points", "must be >= 4096")
     need(all(0 < n <= cfg.pointcloud.full_points for n in cfg.pointcloud.sparse_sizes),
          "pointcloud.sparse_sizes", "each size must be in (0, pointcloud.full_points]")
@@ -222,7 +226,7 @@ def check_config(cfg) -> None:
          "need 0 < min_width < max_width <= 0.08 m (the Panda's opening)")
     need(len(g.depth_range) == 2 and g.depth_range[0] <= g.depth_range[1], "grasps.depth_range",
          "must be [low, high] in metres")
-    need(g.num_candidates >= 1, "grasps.num_candidates", "must be >= 1")
+    need(g.num_candidates >= 0, "grasps.num_candidates", "must be >= 0 (0: a shapes-only build)")
     sp = cfg.splits
     need(0 <= sp.val and 0 <= sp.test and sp.val + sp.test < 1, "splits",
          "val and test are fractions with val + test < 1")

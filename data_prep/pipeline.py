@@ -20,6 +20,8 @@ from data_prep.seeding import rng_for, seed_for
 from data_prep.sources import ObjectSpec, load_object
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 
+# the label source of a shapes-only build (grasps.num_candidates = 0): its objects hold no grasps
+SHAPES_ONLY = "none (shapes only)"
 STAGES = ("mesh", "clouds", "grasps", "simulation", "sdf", "views", "masks")
 
 
@@ -63,7 +65,10 @@ def build_object(spec: ObjectSpec, cfg, timer: StageTimer | None = None) -> Obje
         sparse = pointclouds.sparse_subsets(len(full), cfg.pointcloud.sparse_sizes,
                                             seed=rng_for(seed, oid, "sparse"))
     notes = {}
-    if raw.T_obj_grasp is not None:
+    shapes_only = cfg.grasps.num_candidates == 0
+    if shapes_only:  # extra data for the shape model: no grasps, none required
+        T, success, label_source = np.zeros((0, 4, 4)), np.zeros(0, bool), SHAPES_ONLY
+    elif raw.T_obj_grasp is not None:
         T, success, label_source = raw.T_obj_grasp, raw.success, raw.label_source
     else:
         with timer.stage("grasps"):
@@ -77,7 +82,7 @@ def build_object(spec: ObjectSpec, cfg, timer: StageTimer | None = None) -> Obje
             success, notes["failure_reasons"] = labels.simulate(mesh, T, mass=mass,
                                                                 friction=raw.friction)
         label_source = labels.LABEL_SOURCE
-    if int(success.sum()) < cfg.grasps.min_successes:
+    if not shapes_only and int(success.sum()) < cfg.grasps.min_successes:
         raise ObjectError(f"{int(success.sum())} successful grasps of {len(T)} (fewer than "
                           f"grasps.min_successes = {cfg.grasps.min_successes})")
     with timer.stage("sdf"):

@@ -182,3 +182,24 @@ def test_selection_settings_reach_the_network_beside_the_oversample(tiny_grasp_e
     assert selection["mirror_tolerance"] == 0.02 and selection["critic_gate"] == 0.75
     assert selection["far_side"] == "decoded"  # a name, checked by SelectionConfig
     assert selection["oversample"] == 2 and selection["view_oversample"] is None
+
+
+def test_the_sparsity_figure_draws_single_views_as_a_level_per_method(tmp_path, monkeypatch):
+    from vsigd.plots import report as plots
+
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig) or path)
+
+    def group(method, setting, value, label, sr):
+        return {"method": method, "setting": setting, "setting_value": value, "label": label,
+                "sr_mean": sr, "sr_std": 0.05, "emd_mean": 1 - sr}
+
+    groups = [group(m, "points", n, f"{n} points", sr + n / 1e4) for m, sr in
+              (("ours", 0.7), ("oracle", 0.8)) for n in (128, 1024)]
+    groups += [group("ours", "partial", -1, "partial (all views)", 0.62),
+               group("ours", "partial", 0, "partial view 0", 0.6)]
+    plots.plot_sparsity(groups, {}, tmp_path / "sparsity.png")
+    sr_axis = figures[0].axes[0]
+    levels = [line for line in sr_axis.get_lines() if line.get_linestyle() == "--"]
+    assert len(levels) == 1 and levels[0].get_ydata()[0] == pytest.approx(0.62)
+    assert "ours, single view" in [t.get_text() for t in sr_axis.get_legend().get_texts()]

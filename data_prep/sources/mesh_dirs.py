@@ -21,7 +21,7 @@ def list_objects(cfg) -> list[ObjectSpec]:
         if not files:
             raise FileNotFoundError(f"source.mesh_dirs[{i}]: no file in {folder} matches "
                                     f"pattern {entry.pattern!r}")
-        for path in files[: entry.limit]:
+        for path in files[entry.skip:][: entry.limit]:
             category = entry.category or path.stem
             object_id = f"{entry.category}_{path.stem}" if entry.category else path.stem
             specs.append(ObjectSpec(object_id=object_id, category=category, source="mesh_dir",

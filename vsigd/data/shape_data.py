@@ -38,10 +38,23 @@ def draw_cloud(group, spec: CloudSpec, count: int, rng: np.random.Generator) -> 
     return cloud[rng.choice(len(cloud), count, replace=replace)].astype(np.float64)
 
 
+def stretched(points, queries, sdf, center, factors):
+    """The object stretched by ``factors`` (3,) along the axes about ``center``.
+
+    A stretched object's exact SDF is not the old one rescaled: a distance d becomes one between
+    min(factors) d and max(factors) d, with the same sign. The geometric mean of the factors
+    stays inside that bound: the error is a fraction of d, small where the loss weighs most,
+    near the surface (factors within 15% of 1: under 18% of d, the sign always right).
+    """
+    factors = np.asarray(factors, dtype=np.float64)
+    return ((points - center) * factors + center, (queries - center) * factors + center,
+            sdf * float(np.prod(factors)) ** (1 / 3))
+
+
 class ShapeSDFDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_queries: int = 4096,
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0):
+                 seed: int = 0, stretch: float = 0.0):
         self.root = root
         self.objects = split_objects(load_manifest(root), split)
         if not self.objects:
@@ -50,7 +63,10 @@ class ShapeSDFDataset(ObjectItems):
         self.num_points, self.num_queries = num_points, num_queries
         self.cloud = cloud or CloudSpec()
         self.rotate = rotation_kind(rotate)
-        self.repeats, self.seed = repeats, seed
+        if not 0 <= stretch < 1:
+            raise ValueError(f"stretch={stretch}: the largest change of an axis' length, a "
+                             f"fraction in [0, 1) (e.g. 0.15)")
+        self.repeats, self.seed, self.stretch = repeats, seed, stretch
         self.training = split == "train"
 
     def __getitem__(self, index: int) -> dict:
@@ -67,6 +83,9 @@ class ShapeSDFDataset(ObjectItems):
             R = random_rotation(rng, self.rotate)
             points = (points - stored.center) @ R.T + stored.center
             queries = (queries - stored.center) @ R.T + stored.center
+        if self.stretch and self.training:
+            points, queries, sdf = stretched(points, queries, sdf, stored.center,
+                                             rng.uniform(1 - self.stretch, 1 + self.stretch, 3))
         norm = Normalization.fit(points)
         return {
             "object_id": object_id,
@@ -80,7 +99,8 @@ class ShapeDataModule(SplitDataModule):
     def __init__(self, root: str, batch_size: int = 8, num_workers: int = 0,
                  num_points: int | list[int] = 1024, num_queries: int = 4096,
                  cloud: str = "full", partial_prob: float = 0.5, rotate: bool | str = True,
-                 repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None):
+                 repeats: int = 1, seed: int = 0, extra_train_roots: list[str] | None = None,
+                 stretch: float = 0.0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -94,6 +114,9 @@ class ShapeDataModule(SplitDataModule):
                 "so3" (any), "z" (about the vertical: clouds come z-up at inference, as the
                 grasp model's do) or false / "none".
             repeats: items per object per epoch (small datasets get useful epoch lengths).
+            stretch: training items stretched along each axis by a factor drawn from
+                [1 - stretch, 1 + stretch] (anisotropic: a uniform scale changes nothing, as
+                every cloud is normalised to its own size); 0 keeps the shapes as they are.
         """
         super().__init__()
         self.save_hyperparameters()
@@ -102,5 +125,5 @@ class ShapeDataModule(SplitDataModule):
     def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
         return ShapeSDFDataset(root or h.root, split, self.max_points, h.num_queries, self.cloud,
-                               h.rotate, repeats, h.seed)
+                               h.rotate, repeats, h.seed, h.stretch)
 

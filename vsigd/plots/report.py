@@ -49,20 +49,28 @@ def plot_boxplots(rows, missing, path):
 
 
 def plot_sparsity(groups, missing, path):
-    """SR and EMD against the number of points, one line per method."""
-    series = {}
+    """SR and EMD against the number of points, one line per method; its single views (all
+    views pooled), where evaluated, as a dashed level of the same colour (the paper's figure)."""
+    series, views = {}, {}
     for g in groups:
         if g["setting"] == "points":
             series.setdefault(g["method"], []).append(g)
+        elif g["setting"] == "partial" and g["setting_value"] == -1 and "noise" not in g["label"]:
+            views[g["method"]] = g
     if not series:
         return None
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
     for method, gs in sorted(series.items()):
         gs = sorted(gs, key=lambda g: g["setting_value"])
         x = [g["setting_value"] for g in gs]
-        axes[0].errorbar(x, [g["sr_mean"] for g in gs], yerr=[g["sr_std"] for g in gs],
-                         marker="o", capsize=3, label=method)
+        line = axes[0].errorbar(x, [g["sr_mean"] for g in gs], yerr=[g["sr_std"] for g in gs],
+                                marker="o", capsize=3, label=method)
         axes[1].plot(x, [g["emd_mean"] for g in gs], marker="o", label=method)
+        if method in views:
+            colour = line.lines[0].get_color()
+            for ax, key in ((axes[0], "sr_mean"), (axes[1], "emd_mean")):
+                ax.axhline(views[method][key], color=colour, linestyle="--", linewidth=1,
+                           label=f"{method}, single view" if ax is axes[0] else None)
     for ax, title in ((axes[0], "success rate"), (axes[1], "EMD")):
         ax.set_xscale("log", base=2)
         ax.set_xlabel("points in the cloud")
