@@ -54,7 +54,11 @@ model:
         # is on): measured on the ACRONYM test split at 70 epochs, SR 0.703 against 0.657 with
         # the distance alone (docs/results.md, "ACRONYM subset")
         cloud_offset: true
-        sdf_values: false  # the decoded SDF instead: +2-3 points there, not measured with the above
+        # the shape model's decoded SDF at each query as well: on the completing shape model no
+        # gain beside the cloud features (+0.9 / -0.4 / +1.6 points at 1024 / 128 / view, each
+        # within one s.e.) at 1.6-1.8x the sampling time, and 8.5-19 points lower instead of them
+        # (docs/results.md, "The energy's geometry input")
+        sdf_values: false
         point_dim: 16
         hidden: 256
         layers: 10  # the paper's
