@@ -77,7 +77,7 @@ def plot_sparsity(groups, missing, path):
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].set_ylim(0, 1.02)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=7, loc="lower right")  # the rates sit high: below them is free
     _note_missing(fig, missing)
     return _save(fig, path)
 
