@@ -47,6 +47,19 @@ def test_rerun_resumes_from_last_checkpoint(tiny_dataset, trained_run, capsys):
     assert len(metrics_files(trained_run)) == 2  # the first attempt's log is kept
 
 
+def test_last_checkpoint_is_the_last_epoch_after_the_last_validation(tiny_dataset, tmp_path):
+    """Lightning's save_last writes last.ckpt only beside a new best: validated at epoch 1 of
+    3, a run kept epoch 1 as "last". Its own callback writes it at every epoch's end."""
+    run = tmp_path / "run"
+    assert _fit(run, tiny_dataset, "--trainer.max_epochs=3",
+                "--trainer.check_val_every_n_epoch=2", "--trainer.callbacks=null") == 0
+    last = torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)
+    best = sorted((run / "checkpoints").glob("best-*.ckpt"))
+    assert last["epoch"] == 2 and [p.name for p in best] == ["best-epoch=001.ckpt"]
+    steps_per_epoch = torch.load(best[0], weights_only=False)["global_step"] // 2
+    assert last["global_step"] == 3 * steps_per_epoch
+
+
 def test_reconstruct_from_files(trained_run, tiny_dataset, tmp_path):
     import h5py
 

@@ -35,16 +35,25 @@ warnings.filterwarnings("ignore", message=r"Checkpoint directory .* exists and i
 warnings.filterwarnings("ignore", message=r"LightningCLI's args parameter is intended")
 
 
-def run_checkpoint(run_dir: Path, model) -> ModelCheckpoint:
-    """``last.ckpt`` plus the best checkpoint by the task's ``monitor``, in ``run_dir/checkpoints``.
+def run_checkpoints(run_dir: Path, model) -> list[ModelCheckpoint]:
+    """``last.ckpt`` at the end of every epoch, plus the best checkpoint by the task's
+    ``monitor``, in ``run_dir/checkpoints``.
 
-    The monitored metric and its mode come from the LightningModule (``monitor``,
-    ``monitor_mode`` attributes), so each stage's YAML need not repeat them.
+    ``last.ckpt`` has a callback of its own: Lightning's ``save_last`` (2.6) writes it only when
+    the best checkpoint is written, so a run whose monitored metric stopped improving kept an
+    early epoch under the name "last" (a shape model stopped at epoch 4 of 30) and a killed run
+    resumed from there. The monitored metric and its mode come from the LightningModule
+    (``monitor``, ``monitor_mode`` attributes), so each stage's YAML need not repeat them.
     """
+    folder = str(run_dir / "checkpoints")
+    last = ModelCheckpoint(dirpath=folder, filename="last", monitor=None, save_top_k=1,
+                           save_on_train_epoch_end=True, enable_version_counter=False)
     monitor = getattr(model, "monitor", None)
-    return ModelCheckpoint(dirpath=str(run_dir / "checkpoints"), save_last=True,
-                           monitor=monitor, mode=getattr(model, "monitor_mode", "min"),
-                           save_top_k=1 if monitor else 0, filename="best-{epoch:03d}")
+    if not monitor:
+        return [last]
+    return [last, ModelCheckpoint(dirpath=folder, monitor=monitor, save_top_k=1,
+                                  mode=getattr(model, "monitor_mode", "min"),
+                                  filename="best-{epoch:03d}")]
 
 
 COMPLETED = "COMPLETED"
@@ -113,7 +122,7 @@ class VSIGDCLI(LightningCLI):
             kwargs["logger"] = default_loggers(run_dir, self.config[self.subcommand]["wandb"])
         callbacks = list(trainer_cfg.get("callbacks") or [])
         if not any(isinstance(c, ModelCheckpoint) for c in callbacks):
-            callbacks.append(run_checkpoint(run_dir, self.model))
+            callbacks.extend(run_checkpoints(run_dir, self.model))
         callbacks.append(MarkCompleted(run_dir))
         kwargs["callbacks"] = callbacks
         return super().instantiate_trainer(**kwargs)
