@@ -2,8 +2,10 @@
 # decoder with the plane features at every block, 16 x 16 latent planes, DeepSDF's clamp of the
 # error, rotations about the vertical. On the ACRONYM test split CD 12.9 -> 5.8 mm at 1024
 # points, 12.6 -> 5.7 at 128, 13.8 -> 8.1 on a single view (docs/results.md, "A shape model
-# that completes"); a GraspEBM trained on it held fewer grasps on validation than on the
-# default's, so it is an option until the energy reads the decoded shape.
+# that completes"), measured with the training's best checkpoint by validation SDF error
+# (checkpoints/best-*.ckpt, its fifth epoch): its last epoch decodes 3-4 mm worse ("`last.ckpt`
+# was not the last epoch"). GraspEBMs trained on it held fewer grasps on validation than on the
+# default's, reading its decoded SDF or not ("The energy's geometry input"): an option.
 #   python -m vsigd fit --config configs/shape_vae.yaml --config configs/shape_vae_completion.yaml \
 #       run_dir=runs/shape_vae_completion data.init_args.root=data/acronym_subset
 run_dir: runs/shape_vae_completion
