@@ -10,7 +10,7 @@ run_dir: runs/grasp_critic
 wandb: true
 trainer:
   # ~100 train objects x 8 repeats / 8 a batch: ~100 steps an epoch; its time on the ACRONYM
-  # subset is in docs/results.md ("ACRONYM subset", with the command)
+  # subset is in docs/journal ("A critic for make acronym's GraspEBM", with the command)
   max_epochs: 40
   accelerator: auto
   devices: auto

@@ -48,16 +48,16 @@ model:
         positions: true  # the queries' coordinates beside their features (plane features alone are bilinear on a ~5 mm grid)
         # each query's distance to the nearest cloud point: measured on the ACRONYM test split at
         # the same 40-epoch budget, SR 0.560 against 0.225 without (0.590 against 0.338 with
-        # GrOpt; docs/results.md, "Geometry at the pads")
+        # GrOpt; docs/journal, "Geometry at the pads")
         cloud_distance: true
         # and the vector to that point in the gripper's frame (which side of a pad the surface
         # is on): measured on the ACRONYM test split at 70 epochs, SR 0.703 against 0.657 with
-        # the distance alone (docs/results.md, "ACRONYM subset")
+        # the distance alone (docs/results.md)
         cloud_offset: true
         # the shape model's decoded SDF at each query as well: on the completing shape model no
         # gain beside the cloud features (+0.9 / -0.4 / +1.6 points at 1024 / 128 / view, each
         # within one s.e.) at 1.6-1.8x the sampling time, and 8.5-19 points lower instead of them
-        # (docs/results.md, "The energy's geometry input")
+        # (docs/journal, "The energy's geometry input")
         sdf_values: false
         point_dim: 16
         hidden: 256
@@ -69,7 +69,7 @@ model:
         activation: silu  # smooth: a ReLU energy's score is piecewise constant in the pose
         # the full FiLM map (~70% of the network's multiply-adds). 128, a bottleneck: sampling
         # ~25% faster, but SR 0.8 points lower on the ACRONYM validation split and 1.5 on the
-        # test split (docs/results.md, "A cheaper sampler step"), so an option, not the default
+        # test split (docs/journal, "A cheaper sampler step"), so an option, not the default
         film_rank: null
     sampler:
       sigma_max: 0.74
@@ -85,15 +85,15 @@ model:
       # sigma <= prune_sigma only the better prune_keep of the candidates (feasible first)
       # go on. prune_sigma=0.16 samples 22-42% faster but cost 1 point on the ACRONYM
       # validation split at 1024 points, 2-3 on single views and 0.8 on average on the test
-      # split (docs/results.md, "Pruning the candidates"), so off by default; with
+      # split (docs/journal, "Pruning the candidates"), so off by default; with
       # --oversample 3 as well, 100 grasps with the critic in 2.1-2.4 s on 2 cores, 1.5-4
-      # points lower on the test split (docs/results.md, "A setting within 2.4 s")
+      # points lower on the test split (docs/journal, "A setting within 2.4 s")
       prune_sigma: null
       prune_keep: 0.5
     selection:  # vsigd.sampling.selection: sample 4x, keep what the cloud does not rule out
       # 4 candidates per grasp returned rather than 2, chosen on the ACRONYM validation split:
       # SR 0.744 -> 0.777 at 1024 points, 0.582 -> 0.623 on single views, ranked by the critic
-      # 0.770 -> 0.812 (docs/results.md, "Oversampling"); twice the sampling time of 2
+      # 0.770 -> 0.812 (docs/journal, "Oversampling"); twice the sampling time of 2
       # (docs/benchmarks.md, "Grasp sampling"); --oversample 2 on grasp/evaluate for speed
       oversample: 4
       max_points_in_hand: 0
@@ -103,17 +103,17 @@ model:
       max_oversample: 8
       # with a critic: it orders the better half of the candidates by energy, the rest follow
       # by energy (over all of them it falls behind the energy's order at 8 candidates per
-      # grasp; docs/results.md, "The critic within the energy's better half")
+      # grasp; docs/journal, "The critic within the energy's better half")
       critic_gate: 0.5
       # a single view (a viewpoint given): its far side guessed by mirroring the seen points;
       # grasps holding more than 1% of the guess in the open hand are dropped (null: no
-      # check). Chosen on the ACRONYM validation split's views (docs/results.md, "The far
+      # check). Chosen on the ACRONYM validation split's views (docs/journal, "The far
       # side of a single view")
       mirror_tolerance: 0.01
       mirror_quantile: 0.95
       # a single view draws 8 candidates per grasp: the mirror check rejects more of them.
       # Chosen on the ACRONYM validation split's views: SR +2.3 to +4.3 points, twice the
-      # sampling time (docs/results.md, "More candidates for a single view")
+      # sampling time (docs/journal, "More candidates for a single view")
       view_oversample: 8
     gropt:
       beta: 10.0  # the paper's
@@ -135,7 +135,7 @@ data:
     partial_prob: 0.5
     # about the vertical only: clouds are expected in a z-up (gravity-aligned) frame, as
     # ACRONYM's objects and a robot's world frame are; `true` (any rotation, the paper config's)
-    # halved the validation SR in the same budget (docs/results.md, "ACRONYM subset")
+    # halved the validation SR in the same budget (docs/results.md)
     rotate: z
     repeats: 8
     # partial views as a depth sensor at this level sees them (vsigd.data.depth_noise: 1 = a

@@ -1,5 +1,5 @@
 # Stage 2 as the paper builds it: ReLU energy, 32 random gripper query points, raw weights.
-# configs/grasp_ebm.yaml departs from it where a change measured better (docs/results.md,
+# configs/grasp_ebm.yaml departs from it where a change measured better (docs/journal,
 # "ACRONYM subset");
 # this config keeps the paper's method reproducible beside it.
 #   python -m vsigd fit --config configs/grasp_ebm_paper.yaml \

@@ -3,7 +3,7 @@
 # Diffusion-SDF's sizes (GPU): resolution 64, 256 channels; see docs/results.md for the budget.
 # The shape model that decodes surfaces (CD 12.9 -> 5.8 mm on the ACRONYM test split) is
 # configs/shape_vae_completion.yaml, added on top of this one; it is not the default because
-# the GraspEBM trained on it held fewer grasps on validation (docs/results.md, "A shape model
+# the GraspEBM trained on it held fewer grasps on validation (docs/journal, "A shape model
 # that completes").
 seed_everything: 0
 run_dir: runs/shape_vae
@@ -29,7 +29,7 @@ model:
     lr: 5.0e-4
     warmup_steps: 100
     # an autoencoder for 300 steps, then the VAE with the KL's weight ramped over 300 more: from
-    # the first step the posterior collapsed onto the prior on the ACRONYM subset (docs/results.md,
+    # the first step the posterior collapsed onto the prior on the ACRONYM subset (docs/journal,
     # "Shape inference on these objects"); the paper's VAE from the first step: 0 here and
     # net.init_args.init_logvar 0
     kl_warmup_steps: 300

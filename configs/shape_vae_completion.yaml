@@ -1,7 +1,7 @@
 # The shape model that decodes surfaces, on top of configs/shape_vae.yaml: ConvONet's small ReLU
 # decoder with the plane features at every block, 16 x 16 latent planes, DeepSDF's clamp of the
 # error, rotations about the vertical. On the ACRONYM test split CD 12.9 -> 5.8 mm at 1024
-# points, 12.6 -> 5.7 at 128, 13.8 -> 8.1 on a single view (docs/results.md, "A shape model
+# points, 12.6 -> 5.7 at 128, 13.8 -> 8.1 on a single view (docs/journal, "A shape model
 # that completes"), measured with the training's best checkpoint by validation SDF error
 # (checkpoints/best-*.ckpt, its fifth epoch): its last epoch decodes 3-4 mm worse ("`last.ckpt`
 # was not the last epoch"). GraspEBMs trained on it held fewer grasps on validation than on the

@@ -73,7 +73,7 @@ MAX_TABLE_OVERSAMPLE = 4
 # the critic's -log P(success), times this, in the noise-free steps when a critic is given:
 # chosen on the ACRONYM validation split (ours + critic 0.830 -> 0.838 at 1024 points, 0.741
 # -> 0.760 on single views; 20: 0.838 and 0.752), then +2.1 / +2.6 points at 1024 points on
-# the test split (docs/results.md, "The critic in the noise-free steps")
+# the test split (docs/journal, "The critic in the noise-free steps")
 CRITIC_GUIDANCE = 5.0
 
 

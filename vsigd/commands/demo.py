@@ -50,14 +50,14 @@ class Preset:
 
 PRESETS = {
     # minutes: a fresh checkout on Dec 18; the evaluation with the oracle on Dec 20 (7.0 min
-    # against 3.7 without it; docs/results.md, "The demo benchmark")
+    # against 3.7 without it; docs/results.md)
     "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo",
                    {"data": 12, "gripper_sdf": 3, "shape_vae": 22, "grasp_ebm": 34,
                     "evaluate": 7}),
     # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
     # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
     # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
-    # (docs/benchmarks.md, docs/results.md "ACRONYM subset")
+    # (docs/benchmarks.md, docs/results.md)
     # minutes: a fresh checkout on Dec 18 (docs/benchmarks.md, "make acronym")
     "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
                       "reports/acronym", {"data": 4, "gripper_sdf": 3, "shape_vae": 17,

@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: the checkpoint's)")
     p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
                    help="sampler settings over the checkpoint's, e.g. prune_sigma=0.16 (faster, "
-                        "at some SR: docs/results.md, 'Pruning the candidates'); "
+                        "at some SR: docs/journal, 'Pruning the candidates'); "
                         "vsigd.sampling.langevin.LangevinConfig")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")

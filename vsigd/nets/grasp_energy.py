@@ -122,7 +122,7 @@ class GraspEnergyNet(nn.Module):
             an integer r: through a rank-r bottleneck (two linear maps). With 46 query points
             the full map (800 -> 2560 for 10 layers of 256) is ~70% of the network's
             multiply-adds; r = 128 sampled 25-30% faster and scored ~1 point lower
-            (docs/results.md, "A cheaper sampler step").
+            (docs/journal, "A cheaper sampler step").
     """
 
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,

@@ -4,7 +4,7 @@
 features ``f`` join at every block (ConvONet's choice), so the query's local features steer the
 whole network, not only the first layer's phase as in the SIREN decoder. ConvONet's local
 features with such a decoder generalise from few training shapes; the SIREN decoder trained on
-the ACRONYM subset decoded blobs a centimetre off (docs/results.md, "A shape model that
+the ACRONYM subset decoded blobs a centimetre off (docs/journal, "A shape model that
 completes").
 """
 

@@ -49,7 +49,7 @@ class GrOptConfig:
     near_margin: float = 0.01  # m the closing region is grown by for the pinch box
     # with a viewpoint (a single view): the costs also see the view's mirrored far side
     # (vsigd.geometry.mirror_completion, at the selection's mirror_quantile). On the ACRONYM
-    # validation views ours + GrOpt 0.657 -> 0.683, + critic 0.683 either way (docs/results.md,
+    # validation views ours + GrOpt 0.657 -> 0.683, + critic 0.683 either way (docs/journal,
     # "The far side of a single view")
     far_side: bool = True
 

@@ -20,7 +20,7 @@ prune_sigma, each object keeps only its ``keep`` candidates of lowest energy at 
 energy that step computes anyway; the sampler's selection passes a key that puts the feasible
 ones first) and the later steps move those alone. Candidates evolve independently, so the kept
 ones follow the same dynamics as without pruning; what is lost is the chance that a candidate
-poor at that level ends best (its cost in SR: docs/results.md, "Pruning the candidates").
+poor at that level ends best (its cost in SR: docs/journal, "Pruning the candidates").
 """
 
 from __future__ import annotations

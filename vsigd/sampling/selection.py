@@ -47,7 +47,7 @@ class SelectionConfig:
     min_points_between: int = 1  # cloud points needed between the fingers
     max_oversample: int | None = None  # refill up to this many per grasp (None: no refill)
     # with a critic: the fraction of the candidates, best by energy, that it orders (1: all).
-    # The better half, chosen on the ACRONYM validation split (docs/results.md, "The critic
+    # The better half, chosen on the ACRONYM validation split (docs/journal, "The critic
     # within the energy's better half")
     critic_gate: float = 0.5
     # with a viewpoint (a single view): the fraction of the mirrored far side tolerated inside
@@ -55,7 +55,7 @@ class SelectionConfig:
     # on the ACRONYM validation split's views, where a fifth of the grasps started in the
     # unseen side: 1% (about 10 of a view's 1024 points) at the 0.95 quantile, in the middle
     # of a plateau (0.93-0.97, 0.5-2%; benchmarks/rank_candidates.py --mirror-grid,
-    # docs/results.md "The far side of a single view")
+    # docs/journal "The far side of a single view")
     mirror_tolerance: float | None = 0.01
     mirror_quantile: float = 0.95
     # what a single view's far side is taken to be: "mirror" (the seen points mirrored,
@@ -66,7 +66,7 @@ class SelectionConfig:
     # ``oversample``): the mirror check rejects more of a view's candidates than the cloud
     # check does of a whole cloud's, so a view draws more. 8, chosen on the ACRONYM
     # validation split's views: SR 0.760 -> 0.803, with GrOpt 0.784 -> 0.823, twice the time
-    # (docs/results.md, "More candidates for a single view")
+    # (docs/journal, "More candidates for a single view")
     view_oversample: int | None = 8
 
     def __post_init__(self):
