@@ -4,7 +4,11 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_sampler.py
     .venv/bin/python benchmarks/bench_sampler.py --ckpt runs/grasp_ebm/checkpoints/last.ckpt \\
         --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5 \\
-        [--critic runs/grasp_critic/checkpoints/last.ckpt [--critic-guidance 0]]
+        [--critic runs/grasp_critic/checkpoints/last.ckpt [critic_guidance=0]] \\
+        [sampler.prune_sigma=0.16 selection.oversample=3 selection.view_oversample=null]
+
+Settings over the checkpoint's (or the config's) are ``key=value`` by dotted name, as on
+``evaluate`` and ``grasp`` (vsigd.sampling.settings.GraspSettings.override).
 
 Timing depends on the networks' sizes and the schedule, not on their weights: without --ckpt the
 networks of configs/grasp_ebm.yaml, configs/shape_vae.yaml and configs/gripper_sdf.yaml are built
@@ -17,7 +21,6 @@ median of --repeats runs after one warm-up run; the process uses torch's thread 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 from pathlib import Path
@@ -26,8 +29,8 @@ import numpy as np
 import torch
 import yaml
 
-from vsigd.commands.settings import key_value_settings
-from vsigd.grasping import CRITIC_GUIDANCE, GraspGenerator
+from vsigd.command_line import dotlist
+from vsigd.grasping import GraspGenerator
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -46,9 +49,9 @@ def default_generator():
     task = GraspEBMTask(GraspEnergyNet(**ebm["net"]["init_args"]),
                         shape_config={"class_path": shape["net"]["class_path"],
                                       "init_args": shape["net"]["init_args"]},
-                        sampler=LangevinConfig(**ebm["sampler"]),
-                        gropt=GrOptConfig(**ebm["gropt"]),
-                        selection=SelectionConfig(**ebm["selection"]))
+                        sampler=LangevinConfig(**ebm.get("sampler", {})),
+                        gropt=GrOptConfig(**ebm.get("gropt", {})),
+                        selection=SelectionConfig(**ebm.get("selection", {})))
     return GraspGenerator(task, GripperSDFNet(**sdf["net"]["init_args"]))
 
 
@@ -65,13 +68,13 @@ def seen_half(cloud: np.ndarray, camera: np.ndarray) -> np.ndarray:
 
 
 def time_generate(generator, cloud, num: int, gropt: bool, repeats: int,
-                  viewpoint=None, critic_guidance: float = CRITIC_GUIDANCE) -> float:
-    options = {"gropt": gropt, "viewpoint": viewpoint, "critic_guidance": critic_guidance}
-    generator.generate(cloud, num=num, **options)  # warm-up
+                  viewpoint=None) -> float:
+    settings = generator.settings.override({"gropt.enabled": gropt})
+    generator.generate(cloud, num=num, settings=settings, viewpoint=viewpoint)  # warm-up
     times = []
     for r in range(repeats):
         start = time.perf_counter()
-        generator.generate(cloud, num=num, seed=r, **options)
+        generator.generate(cloud, num=num, settings=settings, seed=r, viewpoint=viewpoint)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -83,44 +86,33 @@ def main(argv=None):
     p.add_argument("--nums", type=int, nargs="+", default=[100, 500])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--critic", help="a GraspCritic checkpoint ranking the candidates, with --ckpt")
-    p.add_argument("--critic-guidance", type=float, default=CRITIC_GUIDANCE, metavar="W",
-                   help="with --critic: its -log P(success) x W also in the noise-free steps "
-                        f"(default: the generator's, {CRITIC_GUIDANCE}; 0: ranking only)")
-    p.add_argument("--oversample", type=int, default=None,
-                   help="candidates per grasp kept (default: the config's or checkpoint's); "
-                        "--oversample 8 times the refill's worst case, an object whose "
-                        "candidates are all short of feasible")
-    p.add_argument("--max-oversample", type=int, default=None,
-                   help="with --oversample: refill up to this many per grasp (default: none)")
-    p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
-                   help="sampler settings over the checkpoint's, as on evaluate, e.g. "
-                        "prune_sigma=0.16,prune_keep=0.5")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="settings over the checkpoint's by dotted name, e.g. "
+                        "sampler.prune_sigma=0.16 selection.oversample=3 (selection.oversample=8 "
+                        "selection.view_oversample=null times the refill's worst case, an "
+                        "object whose candidates are all short of feasible)")
     p.add_argument("--view", action="store_true",
                    help="a single view of the cylinder, timed with its camera as the "
                         "viewpoint (the mirror check) and without")
     args = p.parse_args(argv)
 
+    overrides = dotlist(args.overrides)
     if args.ckpt:
         generator = GraspGenerator.from_checkpoint(args.ckpt, args.gripper_sdf,
-                                                   critic=args.critic, sampler=args.sampler)
+                                                   critic=args.critic, overrides=overrides)
     else:
         generator = default_generator()
-        if args.sampler:
-            generator.sampler = dataclasses.replace(generator.sampler, **args.sampler)
-    if args.oversample:
-        generator.selection = dataclasses.replace(generator.selection, oversample=args.oversample,
-                                                  max_oversample=args.max_oversample,
-                                                  view_oversample=None)
-    s = generator.sampler
+        generator.settings = generator.settings.override(overrides)
+    s, selection = generator.settings.sampler, generator.settings.selection
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
           f"{s.evaluations} energy gradients per candidate, "
-          f"{generator.selection.oversample} candidates per grasp "
-          f"(refilled up to {generator.selection.refill_limit} where short"
-          + (f"; a view {generator.selection.for_views().oversample}" if args.view else "") + ")"
+          f"{selection.oversample} candidates per grasp "
+          f"(refilled up to {selection.refill_limit} where short"
+          + (f"; a view {selection.for_views().oversample}" if args.view else "") + ")"
           + (f", the best {s.prune_keep:g} kept from sigma {s.prune_sigma:g}"
              if s.prune_sigma is not None else "")
-          + (f", ranked by the critic, guiding with weight {args.critic_guidance}"
+          + (f", ranked by the critic, guiding with weight {generator.settings.critic_guidance}"
              if getattr(generator, "critic", None) else ""))
     cloud, viewpoint = cylinder_cloud(), None
     if args.view:
@@ -133,8 +125,7 @@ def main(argv=None):
             if gropt and generator.gripper_sdf is None:
                 continue
             for point in ([viewpoint, None] if args.view else [None]):
-                t = time_generate(generator, cloud, num, gropt, args.repeats, point,
-                                  args.critic_guidance)
+                t = time_generate(generator, cloud, num, gropt, args.repeats, point)
                 print(f"{num:>7} {'on' if gropt else 'off':>6} "
                       f"{'on' if point is not None else 'off':>7} {t:>8.2f} "
                       f"{1000 * t / s.evaluations:>12.1f}")

@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_simulator.py            # ACRONYM examples from ../shared
     .venv/bin/python benchmarks/bench_simulator.py --grasps 200 --workers 2
-    .venv/bin/python benchmarks/bench_simulator.py --set motion_substeps=2   # a setting's cost
+    .venv/bin/python benchmarks/bench_simulator.py sim.motion_substeps=2   # a setting's cost
 
 Prints, per ACRONYM example object, the simulated grasps per second with one worker and with
 ``--workers`` (default: all cores), counting the whole ``evaluate`` call (prechecks, physics,
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from vsigd.commands.simulate import sim_config
+from vsigd.command_line import dotlist
 from vsigd.sim import GraspSimulator, SimConfig
 from vsigd.sim.collision_shapes import collision_pieces
 from vsigd.sim.inputs import load_mesh, read_grasps
@@ -74,12 +74,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--grasps", type=int, default=400, help="grasps per object (default 400)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a SimConfig setting (repeatable)")
+    p.add_argument("overrides", nargs="*", metavar="sim.KEY=VALUE",
+                   help="SimConfig settings over the defaults, e.g. sim.motion_substeps=2")
     args = p.parse_args()
-    config = sim_config(args.set, None)
-    if args.set:
-        print("settings over the defaults:", " ".join(args.set))
+    changes = dotlist(args.overrides)
+    bad = [k for k in changes if not k.startswith("sim.")]
+    if bad:
+        p.error(f"{bad}: the simulator's settings are sim.NAME=VALUE")
+    config = SimConfig.from_any({k[len("sim."):]: v for k, v in changes.items()})
+    if changes:
+        print("settings over the defaults:", " ".join(args.overrides))
     print(f"{time.strftime('%Y-%m-%d')}  {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}")
     bench_decomposition(config)

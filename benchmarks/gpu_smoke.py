@@ -121,10 +121,11 @@ def run(device: str, steps: int, grasps: int, data: Path | None, work: Path) -> 
                        f"model.init_args.shape_ckpt={shape_ckpt}")
     object_id, mesh, cloud, labelled = test_object(data)
     # the default schedule (50 energy gradients per grasp), not the tiny config's short one
-    generator = GraspGenerator.from_checkpoint(ebm_ckpt, gripper_sdf=sdf_ckpt, device=device,
-                                               sampler=dataclasses.asdict(LangevinConfig()))
+    generator = GraspGenerator.from_checkpoint(
+        ebm_ckpt, gripper_sdf=sdf_ckpt, device=device,
+        overrides={"sampler": dataclasses.asdict(LangevinConfig()), "gropt.enabled": True})
     with timed(f"sample {grasps} grasps + GrOpt"):
-        T, scores = generator.generate(cloud[:1024], num=grasps, gropt=True)
+        T, scores = generator.generate(cloud[:1024], num=grasps)
     if not (np.isfinite(T).all() and np.isfinite(scores).all()):
         raise SystemExit("gpu_smoke: the sampler returned non-finite grasps or scores")
     with timed(f"simulate {grasps} grasps"):

@@ -13,10 +13,11 @@ sampler uses), feasible ones first (selection.feasible against the cloud), and r
 "gate F" (the critic orders the best F by energy). Candidate counts: all ``--candidates``
 (8 per grasp at the defaults) and a seeded random half (4 per grasp); no refill. The candidates
 are those the sampler would draw for that count (one batch, seed 0), so the all-candidates rows
-equal `evaluate --oversample 8 --max-oversample 8` on the same objects. Each object's
-candidates and verdicts go to ``--out``/candidates.npz as they finish (a rerun resumes);
-summary.json holds the table. ``--mirror-grid`` (views) redoes the selection's mirror check of the
-far side (vsigd.sampling.selection) at a grid of its settings on the same candidates.
+equal `evaluate selection.oversample=8 selection.max_oversample=8 selection.view_oversample=null`
+on the same objects. Each object's candidates and verdicts go to ``--out``/candidates.npz as
+they finish (a rerun resumes); summary.json holds the table. ``--mirror-grid`` (views) redoes
+the selection's mirror check of the far side (vsigd.sampling.selection) at a grid of its
+settings on the same candidates.
 """
 
 from __future__ import annotations
@@ -80,8 +81,9 @@ def sample_and_simulate(args) -> dict:
         else:
             print(f"{cache}: made with other settings (or before they were recorded); "
                   "sampling afresh", file=sys.stderr)
-    generator = GraspGenerator.from_checkpoint(args.ckpt, selection={"oversample": 1},
-                                               critic=args.critic)
+    generator = GraspGenerator.from_checkpoint(args.ckpt, critic=args.critic,
+                                               overrides={"selection.oversample": 1,
+                                                          "use_critic": False})
     simulator = GraspSimulator()
     reader = ShardReader(args.data)
     objects = split_objects(load_manifest(args.data), args.split)
@@ -92,7 +94,7 @@ def sample_and_simulate(args) -> dict:
         cloud = obj.cloud(view=0) if args.setting == "view" else obj.cloud(int(args.setting))
         # a view's camera centre: the selection's mirror check of its far side, as in evaluate
         viewpoint = obj.camera_poses[0][:3, 3] if args.setting == "view" else None
-        T, energy = generator.generate(cloud, args.candidates, use_critic=False, seed=0)
+        T, energy = generator.generate(cloud, args.candidates, seed=0)
         result = simulator.evaluate(obj.mesh, T, mass=obj.mass, friction=obj.friction,
                                     workers=args.workers)
         done[object_id] = {"energy": energy,

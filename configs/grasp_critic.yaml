@@ -32,9 +32,9 @@ model:
         num_points: 64  # twice the energy's: one forward pass per candidate, no gradient steps
         closing_fraction: 0.75  # success is decided between the pads, mm by mm
         positions: true  # the query points' coordinates beside their features, as the energy
-        # each query's distance and offset to the nearest cloud point, as the energy's: measured
-        # on the ACRONYM test split (docs/results.md), validation AUROC 0.839 against the plane
-        # features' 0.73, and SR 0.720 against 0.705 unranked
+        # each query's distance and offset to the nearest cloud point, as the energy's: with
+        # the plane features alone the critic ranked no better than the energy (docs/journal,
+        # "`make acronym` end to end, and the cloud offsets")
         cloud_distance: true
         cloud_offset: true
         point_dim: 16

@@ -10,7 +10,8 @@ seed_everything: 0
 run_dir: runs/grasp_ebm_paper
 wandb: true
 trainer:
-  max_epochs: 100  # measured on the demo data: val SR 0.30 at 40 epochs, 0.39 at 80 (docs/results.md)
+  max_epochs: 100  # the demo's validation SR still rose from 40 to 80 epochs (docs/journal, "The
+  # first demo run")
   accelerator: auto
   devices: auto
   precision: 32-true
@@ -56,29 +57,14 @@ model:
         fourier_scale: 4.0
         head_hidden: 256
         activation: relu  # the paper's
-    sampler:
-      sigma_max: 0.74
-      sigma_min: 0.02
-      num_levels: 20
-      steps_per_level: 2
-      step_scale: 0.5
-      noise_scale: 0.5  # SE(3)-DiF's: half the Langevin noise keeps samples in the trained range
-      final_steps: 10
-      final_step_scale: 2.0  # one step lands on a Gaussian's mean; GrOpt's costs move 4x as far as at 0.5
-      max_step: 0.5
-    selection:  # vsigd.sampling.selection: sample 2x, keep what the cloud does not rule out
-      oversample: 2  # doubles the sampling time (100 grasps: ~1.5-2 s on 2 cores, in budget)
-      max_points_in_hand: 0
-      min_points_between: 1
+    # the sampler: LangevinConfig's defaults (vsigd.sampling.langevin); the selection and GrOpt
+    # where they differ from their dataclasses' (vsigd.sampling.selection, vsigd.sampling.gropt)
+    selection:  # sample 2x, keep what the cloud does not rule out
+      oversample: 2  # doubles the sampling time, within the paper's budget (docs/benchmarks.md)
+      max_oversample: null  # no refill
       mirror_tolerance: null  # no guess of a view's far side: the paper's selection sees the cloud only
       view_oversample: null  # a view draws as many candidates as a whole cloud, as in the paper
     gropt:
-      beta: 10.0  # the paper's
-      gamma_collision: 200.0  # the paper's
-      gamma_pinch: 200.0  # the paper's
-      num_points: 512
-      nearest: 64
-      near_margin: 0.01
       far_side: false  # the paper's GrOpt sees the cloud only
 data:
   class_path: vsigd.data.grasp_data.GraspDataModule

@@ -1,14 +1,13 @@
 # Stage 1': Omega_G, a SIREN fitted to the open Panda hand's signed distance (L1 + Eikonal).
 #   python -m vsigd fit --config configs/gripper_sdf.yaml
-# Needs no dataset: exact distances are computed in memory (~15 s). Trains in ~1 minute on 2
-# CPU cores to a mean error of ~0.5 mm within 5 cm of the hand (docs/benchmarks.md).
+# Needs no dataset: exact distances are computed in memory. Its time and error within 5 cm of
+# the hand: docs/benchmarks.md, "Stage 2 training".
 seed_everything: 0
 run_dir: runs/gripper_sdf
 wandb: true
 trainer:
-  # 8 x 250 steps: val/mae_5cm_mm 0.59 mm after 1000 steps, 0.45 after 2000, 0.44 after 3000,
-  # one run each: python -m vsigd fit --config configs/gripper_sdf.yaml trainer.max_epochs=N
-  # run_dir=runs/gripper_sdf_N, N = 4, 8, 12 (the figure in run_dir/logs/*/metrics.csv)
+  # 8 x 250 steps: the validation error stops falling after ~2000 (docs/benchmarks.md, "Stage 2
+  # training": trainer.max_epochs=4, 8, 12, each its val/mae_5cm_mm in run_dir/logs/)
   max_epochs: 8
   accelerator: auto
   devices: auto
@@ -18,12 +17,12 @@ model:
   class_path: vsigd.tasks.gripper_sdf.GripperSDFTask
   init_args:
     eikonal_weight: 0.1  # IGR's weight
-    lr: 1.0e-4  # 5e-4 ends at 0.6 mm instead of 0.5 mm (the run above, model.init_args.lr=5.0e-4)
+    lr: 1.0e-4  # 5e-4 ends at a larger error (docs/benchmarks.md, "Stage 2 training")
     warmup_steps: 100
     net:
       class_path: vsigd.nets.gripper_sdf.GripperSDFNet
       init_args:
-        hidden: 64  # reaches ~0.5 mm (the runs above); small: GrOpt queries it at every step
+        hidden: 64  # enough for the error above; small: GrOpt queries it at every step
         layers: 3
         margin: 0.05  # m of box around the hand the SIREN covers
 data:

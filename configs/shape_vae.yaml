@@ -1,10 +1,10 @@
 # Stage 1: ShapeVAE (PointNet -> triplanes -> VAE -> SIREN SDF), sized to train on a CPU.
 #   python -m vsigd fit --config configs/shape_vae.yaml [data.init_args.root=data/demo]
 # Diffusion-SDF's sizes (GPU): resolution 64, 256 channels; see docs/results.md for the budget.
-# The shape model that decodes surfaces (CD 12.9 -> 5.8 mm on the ACRONYM test split) is
-# configs/shape_vae_completion.yaml, added on top of this one; it is not the default because
-# the GraspEBM trained on it held fewer grasps on validation (docs/journal, "A shape model
-# that completes").
+# The shape model that decodes surfaces (about half the Chamfer distance on the ACRONYM test
+# split, docs/results.md) is configs/shape_vae_completion.yaml, added on top of this one; it is
+# not the default because the GraspEBM trained on it held fewer grasps on validation
+# (docs/journal, "A shape model that completes").
 seed_everything: 0
 run_dir: runs/shape_vae
 wandb: true

@@ -1,16 +1,18 @@
 # The shape model that decodes surfaces, on top of configs/shape_vae.yaml: ConvONet's small ReLU
 # decoder with the plane features at every block, 16 x 16 latent planes, DeepSDF's clamp of the
-# error, rotations about the vertical. On the ACRONYM test split CD 12.9 -> 5.8 mm at 1024
-# points, 12.6 -> 5.7 at 128, 13.8 -> 8.1 on a single view (docs/journal, "A shape model
-# that completes"), measured with the training's best checkpoint by validation SDF error
-# (checkpoints/best-*.ckpt, its fifth epoch): its last epoch decodes 3-4 mm worse ("`last.ckpt`
-# was not the last epoch"). GraspEBMs trained on it held fewer grasps on validation than on the
-# default's, reading its decoded SDF or not ("The energy's geometry input"): an option.
+# error, rotations about the vertical, and a KL weight a hundredth of the paper's. About half
+# the default's Chamfer distance on the ACRONYM splits, from whole clouds, 128 points and
+# single views (docs/results.md, "Shape inference"; how it was chosen: docs/journal, "A shape
+# model that completes" and "The completing shape model's KL weight").
 #   python -m vsigd fit --config configs/shape_vae.yaml --config configs/shape_vae_completion.yaml \
 #       run_dir=runs/shape_vae_completion data.init_args.root=data/acronym_subset
 run_dir: runs/shape_vae_completion
 model:
   init_args:
+    # a hundredth of the paper's 1e-5: at 1e-5 the decoded surfaces got worse once the KL
+    # warm-up ended; at 1e-7 they sharpen to the end of the budget (docs/journal, "The
+    # completing shape model's KL weight")
+    beta_kl: 1.0e-7
     # DeepSDF's clamp (normalised units, ~10% of the object's radius): the error counts in full
     # near the surface and only by side beyond it (vsigd.tasks.shape_vae.clamped_l1)
     sdf_clamp: 0.1

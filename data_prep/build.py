@@ -26,13 +26,14 @@ import h5py
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
-from data_prep import manifest as mf
 from data_prep.config import ConfigError, fingerprint, to_container
 from data_prep.errors import ObjectError
 from data_prep.pipeline import StageTimer, build_object
-from data_prep.shards import init_file, sha256, write_object
+from data_prep.shards import init_file, write_object
 from data_prep.sources import ObjectSpec, list_objects
 from data_prep.splits import assign_splits
+from vsigd.data import manifest as mf
+from vsigd.data.schema import sha256
 from vsigd.utils.files import atomic_path, write_json_atomic
 
 STAGING_DIR = "staging"

@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from data_prep.build import BuildError, BuildOptions, build, summary
     from data_prep.config import ConfigError, load_config
-    from data_prep.manifest import ManifestError, merge_slices
+    from vsigd.data.manifest import ManifestError, merge_slices
 
     try:
         if args.command == "build":

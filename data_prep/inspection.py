@@ -8,8 +8,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from data_prep import manifest as mf
-from data_prep.shards import SPARSE_SIZES, sha256, validate_object
+from vsigd.data import manifest as mf
+from vsigd.data.schema import SPARSE_SIZES, sha256, validate_object
 
 
 def _object_stats(group) -> dict:

@@ -16,8 +16,8 @@ import numpy as np
 from data_prep import grasps, labels, pointclouds, sdf, views
 from data_prep.errors import ObjectError
 from data_prep.mesh import prepare_mesh
-from data_prep.seeding import rng_for, seed_for
 from data_prep.sources import ObjectSpec, load_object
+from vsigd.data.seeding import rng_for, seed_for
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 
 # the label source of a shapes-only build (grasps.num_candidates = 0): its objects hold no grasps

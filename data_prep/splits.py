@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from data_prep.seeding import rng_for
+from vsigd.data.seeding import rng_for
 
 
 def _count(fraction: float, n: int) -> int:

@@ -10,8 +10,8 @@ import trimesh
 
 from data_prep.cli import main
 from data_prep.config import load_config
-from data_prep.manifest import load_manifest, object_ids, open_object
 from data_prep.sources import list_objects, load_object
+from vsigd.data.manifest import load_manifest, object_ids, open_object
 
 CONFIG = str(Path(__file__).resolve().parents[1] / "configs" / "data" / "acronym.yaml")
 SMALL = ["sdf.near_coarse=2000", "sdf.near_fine=2000", "sdf.uniform=1000",

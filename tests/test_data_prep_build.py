@@ -19,7 +19,7 @@ from data_prep.build import BuildError, BuildOptions, build
 from data_prep.cli import main
 from data_prep.config import load_config
 from data_prep.grasps import grasp_poses
-from data_prep.manifest import load_manifest, object_ids, open_object
+from vsigd.data.manifest import load_manifest, object_ids, open_object
 
 REPO = Path(__file__).resolve().parents[1]
 ACRONYM_CONFIG = str(REPO / "configs" / "data" / "acronym.yaml")

@@ -33,14 +33,22 @@ def test_the_acronym_preset_names_the_subset_config():
 
 
 def test_both_presets_evaluate_the_oracle():
-    # each benchmark's report shows the network's gap to what the sampler and simulator allow
+    # each benchmark's report shows the network's gap to what the sampler and simulator allow:
+    # the preset's named evaluation, resolved as evaluate resolves it, runs the oracle and GrOpt
+    from vsigd.command_line import gropt_enabled
     from vsigd.commands.demo import PRESETS, build_parser, evaluate_command
+    from vsigd.commands.evaluate import build_parser as evaluate_parser
 
     assert sorted(PRESETS) == ["acronym", "demo"]
     for name, preset in PRESETS.items():
         args = build_parser().parse_args(["--preset", name])
         args.data, args.out = preset.data, preset.out
-        assert "--oracle" in evaluate_command(args, Path(preset.runs))
+        argv = evaluate_command(args, preset, Path(preset.runs))
+        assert argv[:2] == ["vsigd", "evaluate"]
+        cfg = evaluate_parser().parse([a.replace("configs/", str(CONFIGS.parent) + "/", 1)
+                                       if a.endswith(".yaml") else a for a in argv[2:]])
+        assert cfg.oracle and gropt_enabled(cfg) and cfg.split == "test"
+        assert cfg.data == preset.data and cfg.num_grasps == args.num_grasps
 
 
 def test_overrides_apply_and_change_the_fingerprint():

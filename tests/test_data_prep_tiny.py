@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 from data_prep.cli import main
-from data_prep.manifest import ManifestError, load_manifest, object_ids, open_object, shard_path
-from data_prep.shards import SCHEMA
+from vsigd.data.manifest import ManifestError, load_manifest, object_ids, open_object, shard_path
+from vsigd.data.schema import SCHEMA
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import validate_transforms
 

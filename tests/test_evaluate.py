@@ -40,7 +40,7 @@ def test_report_has_a_row_per_object_method_and_cloud(report):
 def test_summary_names_the_missing_baseline_instead_of_failing(report):
     summary = json.loads((report / "summary.json").read_text())
     assert "baseline" in summary["methods_missing"]
-    assert "--baseline-ckpt" in summary["methods_missing"]["baseline"]
+    assert "baseline_ckpt" in summary["methods_missing"]["baseline"]
     assert summary["objects"] == 2
     means = {(g["method"], g["label"]): g["sr_mean"] for g in summary["groups"]}
     assert ("ours", "partial (all views)") in means
@@ -74,15 +74,16 @@ def test_index_page_links_the_figures_and_a_3d_page_per_drawn_object(report):
     pages = sorted(link for link in links if link.startswith("objects/"))
     # --render-objects 1: one object per method, at the first cloud setting
     assert len(pages) == 6, pages
+    # the pages share one plotly.js beside them, and each draws the mesh and the outcomes
+    assert (report / "objects" / "plotly.min.js").stat().st_size > 1_000_000
     for page in pages:
         text = (report / page).read_text()
-        assert "http" not in text
-        scene = json.loads(re.search(r'<script id="scene" type="application/json">(.*?)'
-                                     r"</script>", text, re.S).group(1))
-        assert scene["colour_by"] == "outcome" and scene["mesh"] is not None
-        assert 0 < scene["grasps"] <= 6 and len(scene["hands"]) == scene["grasps"]
+        assert 'src="plotly.min.js"' in text and not re.search(r'src="https?:', text)
+        assert '"type":"mesh3d"' in text and ("held (" in text or "lost (" in text)
+        grasps = int(re.search(r": (\d+) grasps", text).group(1))
+        assert 0 < grasps <= 6
         if "label-replay" not in page:  # the replay sees no cloud
-            assert scene["points"]
+            assert "cloud (" in text
 
 
 def test_the_oracle_beats_an_untrained_model_and_failures_are_split(report):
@@ -116,14 +117,24 @@ def test_bad_arguments_are_named(tiny_grasp_ebm_ckpt, tiny_dataset, tmp_path, ca
     assert "--num-grasps" in capsys.readouterr().err
     assert cli.main(base + ["--data", str(tmp_path / "nowhere")]) == 1
     assert "nowhere" in capsys.readouterr().err
-    assert cli.main(base + ["--sampler", "sigma_mim=0.01"]) == 1  # a typo is named
+    assert cli.main(base + ["sampler.sigma_mim=0.01"]) == 1  # a typo is named
     assert "sigma_mim" in capsys.readouterr().err
-    assert cli.main(base + ["--sim-set", "time_stp=0.004"]) == 1  # so is a simulator typo
-    assert "time_step" in capsys.readouterr().err
-    assert cli.main(base + ["--gropt-settings", "far_sid=false"]) == 1  # a GrOpt typo too
+    assert cli.main(base + ["sim.time_stp=0.004"]) == 1  # so is a simulator typo
+    assert "time_stp" in capsys.readouterr().err
+    assert cli.main(base + ["gropt.far_sid=false"]) == 1  # a GrOpt typo too
     assert "far_sid" in capsys.readouterr().err
-    assert cli.main(base + ["--selection-settings", "mirror_tolerence=0.02"]) == 1  # selection
+    assert cli.main(base + ["selection.mirror_tolerence=0.02"]) == 1  # selection
     assert "mirror_tolerence" in capsys.readouterr().err
+    assert cli.main(base + ["selection.oversample=two"]) == 1  # a value of the wrong type
+    assert "selection.oversample" in capsys.readouterr().err
+    # the syntaxes of an earlier release name the form that replaced them
+    for old, new in ((["--sampler", "sigma_min=0.01,final_steps=20"],
+                      "write sampler.sigma_min=0.01 sampler.final_steps=20"),
+                     (["--sim-set", "time_step=0.004"], "write sim.NAME=VALUE"),
+                     (["--gropt-settings", "far_side=false"], "write gropt.NAME=VALUE"),
+                     (["--protocol", "lift"], "write sim.protocol=lift")):
+        assert cli.main(base + old) == 1
+        assert new in capsys.readouterr().err
     assert cli.main(base + ["--num-points", "none"]) == 1  # no views either: nothing to do
     assert "leaves nothing to evaluate" in capsys.readouterr().err
     assert cli.main(base + ["--num-points", "none", "--partial", "--dry-run"]) == 0
@@ -174,10 +185,10 @@ def test_selection_settings_reach_the_network_beside_the_oversample(tiny_grasp_e
                                                                      tiny_dataset):
     from vsigd.commands.evaluate import build_methods, build_parser
 
-    args = build_parser().parse_args([
+    args = build_parser().parse([
         "--ckpt", str(tiny_grasp_ebm_ckpt), "--data", str(tiny_dataset), "--out", "unused",
-        "--selection-settings", "mirror_tolerance=0.02,critic_gate=0.75,far_side=decoded",
-        "--oversample", "2"])
+        "selection.mirror_tolerance=0.02", "selection.critic_gate=0.75",
+        "selection.far_side=decoded", "selection.oversample=2", "selection.view_oversample=null"])
     selection = build_methods(args).sampling["selection"]
     assert selection["mirror_tolerance"] == 0.02 and selection["critic_gate"] == 0.75
     assert selection["far_side"] == "decoded"  # a name, checked by SelectionConfig

@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from data_prep.manifest import ManifestError
+from vsigd.data.manifest import ManifestError
 
 
 @pytest.fixture

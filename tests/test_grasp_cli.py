@@ -36,7 +36,7 @@ def test_grasp_command_writes_grasps_energies_and_config(tiny_grasp_ebm_ckpt,
     cloud_file = tmp_path / "cloud.npy"
     np.save(cloud_file, clouds[0])
     out = tmp_path / "grasps.npz"
-    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num", "12", "--gropt",
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num-grasps", "12", "--gropt",
                   "--gripper-sdf", str(tiny_gripper_sdf_ckpt)) == 0
     with np.load(out) as data:
         grasps, energies = data["grasps"], data["energies"]
@@ -44,8 +44,16 @@ def test_grasp_command_writes_grasps_energies_and_config(tiny_grasp_ebm_ckpt,
     assert grasps.shape == (12, 4, 4) and energies.shape == (12,)
     validate_transforms(grasps, "written grasps")
     assert (np.diff(energies) >= 0).all()
-    assert config["gropt"] and config["num"] == 12 and "num_levels" in config["sampler"]
+    assert config["gropt"] and config["num_grasps"] == 12
+    assert config["settings"]["gropt"]["enabled"] and "num_levels" in config["settings"]["sampler"]
     assert not list(tmp_path.glob(".*.tmp")) and not list(tmp_path.glob(".grasps*"))
+    # the resolved command line beside it, which --config takes back
+    resolved = tmp_path / "grasps.config.yaml"
+    assert "num_grasps: 12" in resolved.read_text()
+    again = tmp_path / "again.npz"
+    assert main(["grasp", "--config", str(resolved), "--out", str(again)]) == 0
+    with np.load(out) as a, np.load(again) as b:
+        np.testing.assert_array_equal(a["grasps"], b["grasps"])
 
 
 def test_grasp_command_takes_the_selection_its_refill_and_sampler_settings(tiny_grasp_ebm_ckpt,
@@ -53,13 +61,15 @@ def test_grasp_command_takes_the_selection_its_refill_and_sampler_settings(tiny_
     cloud_file = tmp_path / "cloud.npy"
     np.save(cloud_file, clouds[0])
     out = tmp_path / "grasps.npz"
-    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num", "6", "--oversample", "2",
-                  "--max-oversample", "4", "--sampler", "prune_sigma=0.16,prune_keep=0.5") == 0
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, out, "--num-grasps", "6",
+                  "selection.oversample=2", "selection.max_oversample=4",
+                  "sampler.prune_sigma=0.16", "sampler.prune_keep=0.5") == 0
     with np.load(out) as data:
         assert data["grasps"].shape == (6, 4, 4)
-        config = json.loads(str(data["config"]))
-    assert config["selection"]["oversample"] == 2 and config["selection"]["max_oversample"] == 4
-    assert config["sampler"]["prune_sigma"] == 0.16 and config["sampler"]["prune_keep"] == 0.5
+        settings = json.loads(str(data["config"]))["settings"]
+    assert settings["selection"]["oversample"] == 2
+    assert settings["selection"]["max_oversample"] == 4
+    assert settings["sampler"]["prune_sigma"] == 0.16 and settings["sampler"]["prune_keep"] == 0.5
 
 
 def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp_path, capsys):
@@ -70,9 +80,10 @@ def test_grasp_command_checks_a_collision_cloud(tiny_grasp_ebm_ckpt, clouds, tmp
     np.save(cloud_file, clouds[0])
     np.save(scene_file, np.concatenate([clouds[0], clouds[1] + [2.0, 0.0, 0.0]]))
     plain, checked = tmp_path / "plain.npz", tmp_path / "checked.npz"
-    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, plain, "--num", "6", "--oversample", "4") == 0
-    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, checked, "--num", "6", "--oversample", "4",
-                  "--collision-cloud", str(scene_file)) == 0
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, plain, "--num-grasps", "6",
+                  "selection.oversample=4") == 0
+    assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, checked, "--num-grasps", "6",
+                  "selection.oversample=4", "--collision-cloud", str(scene_file)) == 0
     with np.load(plain) as a, np.load(checked) as b:
         np.testing.assert_array_equal(a["grasps"], b["grasps"])
         assert json.loads(str(b["config"]))["collision_cloud"] == str(scene_file)
@@ -97,14 +108,15 @@ def test_grasp_command_mirrors_the_far_side_of_a_view(tiny_grasp_ebm_ckpt, cloud
             "off": ["--viewpoint", ",".join(map(str, camera)), "--no-mirror"]}
     out = {}
     for name, extra in runs.items():
-        assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, tmp_path / f"{name}.npz", "--num", "8",
-                      "--oversample", "4", *extra) == 0
+        assert _grasp(tiny_grasp_ebm_ckpt, cloud_file, tmp_path / f"{name}.npz",
+                      "--num-grasps", "8", "selection.oversample=4",
+                      "selection.view_oversample=null", *extra) == 0
         with np.load(tmp_path / f"{name}.npz") as data:
             out[name] = (data["grasps"], json.loads(str(data["config"])))
     grasps, config = out["mirror"]
     np.testing.assert_allclose(config["viewpoint"], camera)
-    assert config["selection"]["mirror_tolerance"] == 0.01
-    selection = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt).selection
+    selection = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt).settings.selection
+    assert config["settings"]["selection"]["mirror_tolerance"] == 0.01
     ok = feasible(view, grasps, selection, far_side(view, camera, selection))
     assert (np.diff(ok.astype(int)) <= 0).all()  # the kept ones first
     np.testing.assert_array_equal(out["off"][0], out["plain"][0])
@@ -112,8 +124,9 @@ def test_grasp_command_mirrors_the_far_side_of_a_view(tiny_grasp_ebm_ckpt, cloud
 
 
 def test_generator_batches_objects_and_answers_in_the_cloud_frame(tiny_grasp_ebm_ckpt, clouds):
-    generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, sampler={"num_levels": 2})
-    assert generator.sampler.num_levels == 2
+    generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt,
+                                               overrides={"sampler.num_levels": 2})
+    assert generator.settings.sampler.num_levels == 2
     grasps, energies = generator.generate(clouds[0], num=5, seed=3)
     assert grasps.shape == (5, 4, 4) and energies.shape == (5,)
     both, both_energies = generator.generate(clouds, num=5, seed=3)
@@ -125,9 +138,10 @@ def test_generator_batches_objects_and_answers_in_the_cloud_frame(tiny_grasp_ebm
     np.testing.assert_allclose(moved[:, :3, :3], grasps[:, :3, :3], atol=1e-5)
     np.testing.assert_allclose(moved_energies, energies, rtol=1e-4, atol=1e-4)
     with pytest.raises(ValueError, match="gripper SDF"):
-        generator.generate(clouds[0], num=5, gropt=True)
+        generator.generate(clouds[0], num=5,
+                           settings=generator.settings.override({"gropt.enabled": True}))
     with pytest.raises(ValueError, match="unknown setting"):
-        GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, sampler={"levels": 2})
+        GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt, overrides={"sampler.levels": 2})
 
 
 def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_vae_ckpt, clouds,
@@ -146,15 +160,18 @@ def test_bad_input_gets_an_error_that_names_it(tiny_grasp_ebm_ckpt, tiny_shape_v
         (tiny_grasp_ebm_ckpt, tmp_path / "huge.npy", [], "millimetres"),
         (tiny_grasp_ebm_ckpt, tmp_path / "missing.npy", [], "does not exist"),
         (tiny_shape_vae_ckpt, good, [], "'grasp_ebm' checkpoint is needed"),
-        (tiny_grasp_ebm_ckpt, good, ["--num", "0"], "--num must be at least 1"),
+        (tiny_grasp_ebm_ckpt, good, ["--num-grasps", "0"], "--num-grasps must be at least 1"),
         (tiny_grasp_ebm_ckpt, good, ["--gropt"], "--gropt needs --gripper-sdf"),
-        (tiny_grasp_ebm_ckpt, good, ["--max-oversample", "0"], "--max-oversample must be a "
-         "positive integer"),
-        (tiny_grasp_ebm_ckpt, good, ["--oversample", "4", "--max-oversample", "2"],
+        (tiny_grasp_ebm_ckpt, good, ["selection.oversample=4", "selection.max_oversample=2"],
          "max_oversample must be an integer of at least oversample (4)"),
         (tiny_grasp_ebm_ckpt, good, ["--viewpoint", "0,0,nan"], "viewpoint: expected the "
          "camera centre as 3 finite numbers"),
-        (tiny_grasp_ebm_ckpt, good, ["--sampler", "prune_sigm=0.16"], "prune_sigm"),  # a typo
+        (tiny_grasp_ebm_ckpt, good, ["sampler.prune_sigm=0.16"], "prune_sigm"),  # a typo
+        # an earlier release's syntax names the form that replaced it
+        (tiny_grasp_ebm_ckpt, good, ["--sampler", "prune_sigma=0.16,prune_keep=0.5"],
+         "write sampler.prune_sigma=0.16 sampler.prune_keep=0.5"),
+        (tiny_grasp_ebm_ckpt, good, ["--oversample", "4"], "write selection.oversample=N"),
+        (tiny_grasp_ebm_ckpt, good, ["--num", "4"], "write --num-grasps N"),
     ]
     for ckpt, cloud, extra, message in cases:
         assert _grasp(ckpt, cloud, out, *extra) == 1, message
@@ -176,7 +193,7 @@ def test_mesh_gets_simulated_success(tiny_grasp_ebm_ckpt, tiny_dataset, clouds, 
     np.save(tmp_path / "cloud.npy", group["pointcloud/full/points"][()][:512])
     out = tmp_path / "grasps.npz"
     page, picture = tmp_path / "grasps.html", tmp_path / "grasps.png"
-    assert _grasp(tiny_grasp_ebm_ckpt, tmp_path / "cloud.npy", out, "--num", "4", "--mesh",
+    assert _grasp(tiny_grasp_ebm_ckpt, tmp_path / "cloud.npy", out, "--num-grasps", "4", "--mesh",
                   str(tmp_path / "object.obj"), "--view", str(page),
                   "--render", str(picture)) == 0
     with np.load(out) as data:
@@ -185,9 +202,9 @@ def test_mesh_gets_simulated_success(tiny_grasp_ebm_ckpt, tiny_dataset, clouds, 
         success = data["success"].tolist()
     # the page and the picture show the grasps, coloured by their simulated outcome
     text = page.read_text()
-    scene = json.loads(text.split('type="application/json">')[1].split("</script>")[0])
-    assert "http" not in text and scene["grasps"] == 4 and scene["colour_by"] == "outcome"
-    assert [h["success"] for h in scene["hands"]] == success and len(scene["points"]) == 512
+    held = sum(success)
+    assert "grasps.npz: 4 grasps" in text and "cloud (512 points)" in text
+    assert (f"held ({held})" in text) == (held > 0) and (f"lost ({4 - held})" in text) == (held < 4)
     assert picture.stat().st_size > 10_000
 
 
@@ -219,8 +236,8 @@ def test_depth_command_writes_camera_and_world_grasps(tiny_grasp_ebm_ckpt, depth
     np.save(tmp_path / "pose.npy", T_WORLD_CAMERA)
     out = tmp_path / "grasps.npz"
     assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--depth", png, "--intrinsics",
-                 _intrinsics_text(), "--camera-pose", str(tmp_path / "pose.npy"), "--num", "4",
-                 "--out", str(out)]) == 0
+                 _intrinsics_text(), "--camera-pose", str(tmp_path / "pose.npy"),
+                 "--num-grasps", "4", "--out", str(out)]) == 0
     with np.load(out) as data:
         grasps, world, points = data["grasps"], data["grasps_world"], data["points"]
         config = json.loads(str(data["config"]))
@@ -281,7 +298,7 @@ def test_depth_command_without_a_pose_warns_a_rotate_z_model(tiny_grasp_ebm_ckpt
     out = tmp_path / "grasps.npz"
     assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--depth",
                  str(tmp_path / "depth.npy"), "--mask", str(tmp_path / "mask.npy"),
-                 "--intrinsics", _intrinsics_text(), "--num", "3", "--out", str(out)]) == 0
+                 "--intrinsics", _intrinsics_text(), "--num-grasps", "3", "--out", str(out)]) == 0
     assert "warning: the model was trained on objects turned about a vertical z only" \
         in capsys.readouterr().err
     with np.load(out) as data:

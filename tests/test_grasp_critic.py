@@ -108,15 +108,17 @@ def test_a_briefly_fitted_critic_tells_centred_grasps_from_ones_2cm_off(cloud_fe
     # off move toward the centred ones
     from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.langevin import LangevinConfig
+    from vsigd.sampling.settings import GraspRequest, GraspSettings
 
     class Flat:  # a zero energy: only the critic's cost moves the poses
         def condition(self, clouds, norms, rng, device):
             return lambda T, sigma: torch.zeros(T.shape[:2])
 
     start = _top_grasps(test, 16, offset=0.02)
-    moved, _ = sample_grasps(Flat(), [_box_cloud(test, 3000)], 16,
-                             LangevinConfig(steps_per_level=0, final_steps=40), 8.0,
-                             critic=task, critic_guidance=1.0, initial=start[None])
+    settings = GraspSettings(sampler=LangevinConfig(steps_per_level=0, final_steps=40),
+                             critic_guidance=1.0)
+    moved, _ = sample_grasps(Flat(), GraspRequest([_box_cloud(test, 3000)], 16, settings,
+                                                  initial=start[None]), 8.0, critic=task)
     pinch = np.append(gripper.PINCH_CENTRE, 1.0)
     gap = lambda T: np.linalg.norm((T @ pinch)[:, :2] - CENTRE[:2], axis=1)  # noqa: E731
     assert np.median(gap(moved[0])) < 0.5 * np.median(gap(start)), (gap(start), gap(moved[0]))
@@ -173,8 +175,9 @@ def test_grasp_command_ranks_by_the_critic(tiny_grasp_ebm_ckpt, tiny_grasp_criti
                                            cloud_file, tmp_path):
     out = tmp_path / "grasps.npz"
     assert main(["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--pointcloud", str(cloud_file),
-                 "--critic", str(tiny_grasp_critic_ckpt), "--num", "10", "--oversample", "1",
-                 "--critic-gate", "1", "--out", str(out)]) == 0  # the critic orders all
+                 "--critic", str(tiny_grasp_critic_ckpt), "--num-grasps", "10",
+                 "selection.oversample=1", "selection.critic_gate=1",
+                 "--out", str(out)]) == 0  # the critic orders all
     with np.load(out) as data:
         grasps, scores, prob = data["grasps"], data["energies"], data["success_prob"]
         config = json.loads(str(data["config"]))
@@ -193,7 +196,7 @@ def test_a_wrong_or_missing_critic_is_named(tiny_grasp_ebm_ckpt, tiny_dataset, c
                                             tmp_path, capsys):
     out = tmp_path / "g.npz"
     grasp = ["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--pointcloud", str(cloud_file),
-             "--num", "4", "--out", str(out)]
+             "--num-grasps", "4", "--out", str(out)]
     assert main([*grasp, "--critic", str(tiny_grasp_ebm_ckpt)]) == 1
     assert "'grasp_critic' checkpoint is needed" in capsys.readouterr().err
     assert main([*grasp, "--critic", str(tmp_path / "missing.ckpt")]) == 1

@@ -14,6 +14,7 @@ from vsigd.data.items import CloudSpec
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import validate_transforms
+from vsigd.grasping import GraspGenerator
 from vsigd.nets.grasp_energy import GraspEnergyNet, gripper_query_points
 from vsigd.tasks.checkpoints import load_task
 
@@ -170,12 +171,13 @@ def test_sample_grasps_hook_batches_objects(tiny_grasp_ebm_ckpt, tiny_dataset):
     clouds = [reader.group(s, o)["pointcloud/full/points"][()][:300].astype(np.float64)
               for o, s in objects]
     task.train()
-    grasps, energies = task.sample_grasps(clouds, 6, seed=1)
+    generator = GraspGenerator(task)
+    grasps, energies = generator.generate(clouds, 6, seed=1)
     assert task.training  # the mode it was in is restored
     assert grasps.shape == (2, 6, 4, 4) and energies.shape == (2, 6)
     validate_transforms(grasps.reshape(-1, 4, 4), "sampled grasps")
     assert (np.diff(energies, axis=1) >= 0).all()  # best first
-    again, _ = task.sample_grasps(clouds, 6, seed=1)
+    again, _ = generator.generate(clouds, 6, seed=1)
     np.testing.assert_allclose(again, grasps)  # seeded
 
 
@@ -352,7 +354,7 @@ def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny
     assert task.net.cloud_distance and task.net.cloud_offset
     rng = np.random.default_rng(0)
     clouds = [rng.uniform(-0.04, 0.04, (n, 3)) for n in (200, 500)]  # two sizes in one batch
-    grasps, energies = task.sample_grasps(clouds, 4, seed=0)
+    grasps, energies = GraspGenerator(task).generate(clouds, 4, seed=0)
     assert grasps.shape == (2, 4, 4, 4) and np.isfinite(energies).all()
 
 

@@ -1,18 +1,14 @@
-"""benchmarks/paired_sr.py: the paired per-object SR difference between two evaluate reports."""
+"""vsigd.evaluation.paired: the paired per-object SR difference between two evaluate reports."""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("paired_sr", REPO / "benchmarks" / "paired_sr.py")
-paired_sr = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(paired_sr)
+from vsigd.evaluation import paired as paired_sr
 
 
 def _report(folder: Path, rows):

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from sampling_helpers import sample_with
 from torch import nn
 
 from vsigd.diffusion.dsm import dsm_loss
@@ -54,7 +55,6 @@ def test_dsm_and_langevin_recover_two_fixed_poses():
     the production sampler from the production prior (uniform rotations, pinch centres about
     the object): the samples land on the two poses of the data."""
     from vsigd.nets.conditioned_energy import ConditionedEnergy
-    from vsigd.sampling.grasp_sampler import sample_grasps
 
     torch.manual_seed(0)
     shape = FourierShape()
@@ -92,7 +92,7 @@ def test_dsm_and_langevin_recover_two_fixed_poses():
 
     # a cloud whose normalisation is the stand-in's frame: centre 0, scale 0.1 m
     cloud = np.array([[0.1, 0, 0], [-0.1, 0, 0]]) / 1.1
-    grasps, scores = sample_grasps(StandIn(), [cloud], 128, LangevinConfig(), S, seed=0)
+    grasps, scores = sample_with(StandIn(), [cloud], 128, LangevinConfig(), S, seed=0)
     mm, deg, nearest = _errors(torch.as_tensor(grasps[0], dtype=torch.float32), poses)
     hit = (mm < 3) & (deg < 3)
     assert mm.median() < 2 and deg.median() < 2, (mm.median(), deg.median())
@@ -238,7 +238,6 @@ def test_gropt_keeps_a_grasp_of_a_view_off_its_mirrored_far_side():
     import trimesh
 
     from vsigd.geometry.hand_occupancy import points_inside_hand
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.selection import SelectionConfig
 
     cylinder = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=64)
@@ -251,8 +250,8 @@ def test_gropt_keeps_a_grasp_of_a_view_off_its_mirrored_far_side():
     refine = dict(sampler=LangevinConfig(steps_per_level=0, final_steps=30), translation_scale=S,
                   gripper_sdf=analytic_gripper_sdf, gropt=GrOptConfig(),
                   selection=SelectionConfig(oversample=1), initial=T0[None, None])
-    blind, _ = sample_grasps(_Flat(), [seen], 1, **refine)
-    seeing, _ = sample_grasps(_Flat(), [seen], 1, viewpoints=[camera], **refine)
+    blind, _ = sample_with(_Flat(), [seen], 1, **refine)
+    seeing, _ = sample_with(_Flat(), [seen], 1, viewpoints=[camera], **refine)
     assert points_inside_hand(points, T0[None])[0] == 0
     assert points_inside_hand(points, blind[0])[0] > 20  # the whole cylinder's points
     assert points_inside_hand(points, seeing[0])[0] == 0
@@ -316,7 +315,6 @@ def test_pruning_keeps_each_objects_lowest_energy_candidates():
 def test_oracle_energy_drives_prior_samples_to_its_modes():
     """The oracle of a toy set (three grasps of a 4 cm box), through the production sampler
     (uniform-rotation prior, annealed Langevin, noise-free steps), lands on those grasps."""
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.oracle import OracleEnergy
 
     cloud = _box_points(0.02).double().numpy() + [0.3, -0.1, 0.05]  # anywhere in its frame
@@ -326,7 +324,7 @@ def test_oracle_energy_drives_prior_samples_to_its_modes():
                                                               dtype=torch.float64)
     modes = se3.from_rotation_translation(
         R, pinch - R @ torch.tensor(gripper.PINCH_CENTRE, dtype=torch.float64))
-    grasps, scores = sample_grasps(OracleEnergy([modes.numpy()], S), [cloud], 96,
+    grasps, scores = sample_with(OracleEnergy([modes.numpy()], S), [cloud], 96,
                                    LangevinConfig(), S, seed=0)
     mm, deg, nearest = _errors(torch.as_tensor(grasps[0]), modes)
     hit = (mm < 3) & (deg < 3)

@@ -5,9 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+from sampling_helpers import sample_with
 
 from vsigd.geometry import gripper
 from vsigd.geometry.mirror_completion import mirror_far_side
+from vsigd.grasping import GraspGenerator
 from vsigd.sampling.selection import SelectionConfig, far_side, feasible, ranked_order, ranking_key
 
 
@@ -117,16 +119,17 @@ class _CountingFlat:
 
 
 def test_refill_draws_more_for_the_objects_short_of_feasible_grasps_only(cube_cloud):
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.langevin import LangevinConfig
 
     prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
-    strict = SelectionConfig(oversample=2)  # the cube must be between the fingers, none inside
-    loose = SelectionConfig(oversample=2, min_points_between=0, max_points_in_hand=10**6)
+    # no refill: the cube must be between the fingers, none inside
+    strict = SelectionConfig(oversample=2, max_oversample=None)
+    loose = SelectionConfig(oversample=2, max_oversample=None, min_points_between=0,
+                            max_points_in_hand=10**6)
 
     def run(selection, clouds):
         model = _CountingFlat()
-        grasps, _ = sample_grasps(model, clouds, 8, prior_only, 8.0, selection=selection)
+        grasps, _ = sample_with(model, clouds, 8, prior_only, 8.0, selection=selection)
         ok = [feasible(c, g, selection) for c, g in zip(clouds, grasps, strict=True)]
         return grasps, np.array([o.sum() for o in ok]), model.draws
 
@@ -149,33 +152,31 @@ def test_refill_limit_below_oversample_is_named():
 
 
 def test_collision_clouds_veto_grasps_into_the_side_the_model_does_not_see(cube_cloud):
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.langevin import LangevinConfig
 
     prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
-    selection = SelectionConfig(oversample=64)
+    selection = SelectionConfig(oversample=64, max_oversample=None)
     seen = cube_cloud[cube_cloud[:, 0] > 0.0199]  # one face, as a camera on +x sees it
-    plain, _ = sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection)
-    checked, _ = sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0,
+    plain, _ = sample_with(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection)
+    checked, _ = sample_with(_CountingFlat(), [seen], 8, prior_only, 8.0,
                                selection=selection, collision_clouds=[cube_cloud])
     # the same draws: on the face alone, grasps start inside the unseen cube; checked, none
     assert feasible(cube_cloud, plain[0], SelectionConfig()).sum() < 8
     assert feasible(cube_cloud, checked[0], SelectionConfig()).all()
     with pytest.raises(ValueError, match="collision_clouds: expected one cloud per object"):
-        sample_grasps(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection,
+        sample_with(_CountingFlat(), [seen], 8, prior_only, 8.0, selection=selection,
                       collision_clouds=[cube_cloud, cube_cloud])
 
 
 def test_a_pruning_sampler_refills_by_the_candidates_drawn_from_the_prior(cube_cloud):
     """Pruning returns fewer candidates than were drawn; the refill doubles what was drawn,
     so an object short of feasible grasps still stops at max_oversample x the grasps asked."""
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.langevin import LangevinConfig
 
     pruning = LangevinConfig(num_levels=1, steps_per_level=1, final_steps=0,
                              prune_sigma=LangevinConfig().sigma_max, prune_keep=0.5)
     model = _CountingFlat()
-    grasps, _ = sample_grasps(model, [cube_cloud], 8, pruning, 8.0,
+    grasps, _ = sample_with(model, [cube_cloud], 8, pruning, 8.0,
                               selection=SelectionConfig(oversample=2, max_oversample=8))
     assert grasps.shape == (1, 8, 4, 4)
     assert model.draws == [1, 1, 1]  # 16 drawn, then 16 and 32 more: 64 = 8 x 8
@@ -192,7 +193,6 @@ def test_pruning_under_selection_keeps_the_feasible_candidates_first(cube_cloud)
     """An energy that prefers empty hands would prune away the few prior draws that hold the
     cube; kept feasible first, the pruned sampler returns as many feasible grasps as the
     unpruned one (steps too short to move the poses: only the pruning differs)."""
-    from vsigd.sampling.grasp_sampler import sample_grasps
     from vsigd.sampling.langevin import LangevinConfig
 
     still = dict(num_levels=1, steps_per_level=1, final_steps=0, noise_scale=0.0, max_step=1e-9)
@@ -200,7 +200,7 @@ def test_pruning_under_selection_keeps_the_feasible_candidates_first(cube_cloud)
     counts = []
     for prune in (None, LangevinConfig().sigma_max):
         sampler = LangevinConfig(**still, prune_sigma=prune, prune_keep=0.5)
-        grasps, _ = sample_grasps(_FarthestFirst(), [cube_cloud], 8, sampler, 8.0,
+        grasps, _ = sample_with(_FarthestFirst(), [cube_cloud], 8, sampler, 8.0,
                                   selection=selection)
         counts.append(int(feasible(cube_cloud, grasps[0], selection).sum()))
     assert counts[0] > 0 and counts[1] == counts[0], counts
@@ -227,7 +227,7 @@ def test_a_single_view_draws_its_own_candidates_per_grasp(cube_cloud, monkeypatc
 
     def run(selection, viewpoints):
         drawn.clear()
-        grasps, _ = grasp_sampler.sample_grasps(_CountingFlat(), [cube_cloud, far], 4,
+        grasps, _ = sample_with(_CountingFlat(), [cube_cloud, far], 4,
                                                 prior_only, 8.0, selection=selection,
                                                 viewpoints=viewpoints)
         return grasps, list(drawn)
@@ -241,9 +241,6 @@ def test_a_single_view_draws_its_own_candidates_per_grasp(cube_cloud, monkeypatc
     assert run(dataclasses.replace(loose, view_oversample=None),
                [None, np.array([1.5, 1.0, 1.0])])[1] == [(2, 8)]
     assert loose.for_views().oversample == 8 and loose.for_views().refill_limit == 8
-    # --oversample on the command line is for every cloud, views included
-    from vsigd.commands.grasp import selection_override
-    assert selection_override(2) == {"oversample": 2, "view_oversample": None}
     with pytest.raises(ValueError, match="view_oversample must be a positive integer"):
         SelectionConfig(view_oversample=0)
 
@@ -269,9 +266,11 @@ def test_a_view_checked_against_its_decoded_far_side(tiny_grasp_ebm_ckpt, tiny_d
         return out
 
     monkeypatch.setattr("vsigd.sampling.grasp_sampler.far_side", recording)
-    config = SelectionConfig(oversample=2, far_side="decoded", view_oversample=None)
-    grasps, scores = task.sample_grasps([obj.cloud(view=0)], 4, selection=config,
-                                        viewpoints=[obj.camera_poses[0, :3, 3]])
+    config = SelectionConfig(oversample=2, max_oversample=None, far_side="decoded",
+                             view_oversample=None)
+    generator = GraspGenerator(task, settings=task.settings.override({"selection": config}))
+    grasps, scores = generator.generate([obj.cloud(view=0)], 4,
+                                        viewpoint=[obj.camera_poses[0, :3, 3]])
     assert grasps.shape == (1, 4, 4, 4) and np.isfinite(scores).all()
     assert len(seen) == 1 and seen[0][0] == "decoded" and seen[0][1] is task.shape_net
     assert seen[0][2].ndim == 2 and seen[0][2].shape[1] == 3

@@ -24,7 +24,7 @@ def shapes_only_root(tmp_path_factory):
 
 def test_a_shapes_only_build_holds_every_object_without_grasps(shapes_only_root):
     from data_prep.pipeline import SHAPES_ONLY
-    from data_prep.shards import validate_shard
+    from vsigd.data.schema import validate_shard
     from vsigd.data.shards import ShardReader, load_manifest
 
     manifest = load_manifest(shapes_only_root)

@@ -74,7 +74,7 @@ def test_cli_on_an_acronym_file(acronym_grasp_files, acronym_root, tmp_path, cap
     out = tmp_path / "sim.json"
     rc = cli.main(["simulate", "--grasps", str(path), "--mesh-root", str(acronym_root),
                    "--limit", "12", "--sample-seed", "1", "--no-progress",
-                   "--set", "shake_cycles=1", "--out", str(out)])
+                   "sim.shake_cycles=1", "--out", str(out)])
     assert rc == 0
     printed = capsys.readouterr().out
     assert "success rate" in printed and "balanced accuracy" in printed
@@ -99,8 +99,8 @@ def test_cli_reports_bad_input_without_a_traceback(tmp_path, capsys):
                    str(tmp_path / "none.obj"), "--out", str(tmp_path / "o.json")])
     assert rc == 2 and "none.obj: no such file" in capsys.readouterr().err
     rc = cli.main(["simulate", "--grasps", str(tmp_path / "g.npy"), "--mesh", "x.obj",
-                   "--set", "finger_sped=3", "--out", str(tmp_path / "o.json")])
-    assert rc == 2 and "did you mean 'finger_speed'" in capsys.readouterr().err
+                   "sim.finger_sped=3", "--out", str(tmp_path / "o.json")])
+    assert rc == 2 and "did you mean 'sim.finger_speed'" in capsys.readouterr().err
     assert not (tmp_path / "o.json").exists()
 
 

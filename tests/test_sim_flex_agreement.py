@@ -1,10 +1,9 @@
-"""Agreement with FleX on ACRONYM-subset objects never used for tuning, and the study script
-benchmarks/flex_agreement.py (skipped when ../shared/data/acronym_subset is absent)."""
+"""Agreement with FleX on ACRONYM-subset objects never used for tuning, and the study module
+vsigd.sim.flex_agreement (skipped when ../shared/data/acronym_subset is absent)."""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
@@ -12,25 +11,19 @@ import numpy as np
 import pytest
 
 from vsigd.data.acronym import load_mesh, read_grasp_file
-from vsigd.sim import GraspSimulator, SimConfig
+from vsigd.sim import (
+    GraspSimulator,
+    SimConfig,
+    flex_agreement,
+    flex_disagreement,
+    flex_repeatability,
+)
 from vsigd.sim.agreement import agreement
 from vsigd.sim.simulator import SimResult
 
 REPO = Path(__file__).resolve().parents[1]
 SUBSET_ROOT = REPO.parent / "shared" / "data" / "acronym_subset"
 
-_spec = importlib.util.spec_from_file_location("flex_agreement",
-                                               REPO / "benchmarks" / "flex_agreement.py")
-flex_agreement = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(flex_agreement)
-_spec = importlib.util.spec_from_file_location("flex_disagreement",
-                                               REPO / "benchmarks" / "flex_disagreement.py")
-flex_disagreement = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(flex_disagreement)
-_spec = importlib.util.spec_from_file_location("flex_repeatability",
-                                               REPO / "benchmarks" / "flex_repeatability.py")
-flex_repeatability = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(flex_repeatability)
 
 # Three grasp files of the subset, none used for tuning the simulator (the Mug and Table of
 # ../shared/data/acronym and the subset's training files): one of each of three categories, of
@@ -46,7 +39,7 @@ GRASPS = 40  # per file, 20 FleX successes and 20 failures: the benchmark's seed
 # meshes); it measured Bottle 0.800 (TPR 0.85, TNR 0.75), Knife 0.875 (1.00, 0.75), Bowl 0.700
 # (0.40, 1.00), pooled 0.792 (before the heavy hand and the pre-closed fingers of Dec 17:
 # 0.750, 0.875, 0.650, pooled 0.758) with
-#   python benchmarks/flex_agreement.py --data data/acronym_subset --objects-file ids.txt \
+#   python -m vsigd.sim.flex_agreement --data data/acronym_subset --objects-file ids.txt \
 #       --grasps-per-file 40 --workers 1 --out reports/flex_held_out
 # (ids.txt: the three ids above, one a line). One grasp is 0.025 of a file's balanced accuracy
 # here (a 40-grasp estimate has a standard error of about 0.07): the floors sit 3 grasps below
@@ -206,7 +199,7 @@ def test_script_outputs_errors_and_resume(subset_root, tmp_path, monkeypatch):
     objects_file.write_text(f"# the shape, both scales\n{ids[0].split('_')[1]}\n")
     out = tmp_path / "report"
     args = ["--data", str(data), "--objects-file", str(objects_file), "--grasps-per-file", "10",
-            "--no-progress", "--set", "shake_cycles=1", "--out", str(out)]
+            "--no-progress", "sim.shake_cycles=1", "--out", str(out)]
     assert flex_agreement.main(args) == 0
     assert _FakeSimulator.calls == [10, 10]
 

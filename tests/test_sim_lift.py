@@ -100,14 +100,19 @@ def test_simulate_takes_the_protocol(tmp_path, monkeypatch, capsys):
     base = ["--mesh", str(mesh), "--grasps", str(tmp_path / "grasps.npy"), "--mass", "0.05",
             "--no-progress"]
     out = tmp_path / "lift.json"
-    assert simulate.main(base + ["--protocol", "lift", "--out", str(out)]) == 0
+    assert simulate.main(base + ["sim.protocol=lift", "--out", str(out)]) == 0
     saved = json.loads(out.read_text())
     assert saved["config"]["protocol"] == "lift"
     assert saved["reason"] == ["success", "empty"]
     assert "dropped" in saved["summary"]["counts"]
-    # --set protocol=lift is the same setting; contradicting it is an error
-    assert simulate.main(base + ["--set", "protocol=lift", "--out", str(out)]) == 0
-    assert json.loads(out.read_text())["config"]["protocol"] == "lift"
-    assert simulate.main(base + ["--protocol", "lift", "--set", "protocol=shake",
-                                 "--out", str(out)]) == 2
-    assert "contradicts" in capsys.readouterr().err
+    # the resolved command line is saved beside it and runs again as a --config
+    resolved = out.with_suffix(".config.yaml")
+    assert "protocol: lift" in resolved.read_text()
+    again = tmp_path / "again.json"
+    assert simulate.main(["--config", str(resolved), "--out", str(again)]) == 0
+    assert json.loads(again.read_text())["reason"] == saved["reason"]
+    # the earlier --protocol names its replacement; an unknown protocol is named
+    assert simulate.main(base + ["--protocol", "lift", "--out", str(out)]) == 2
+    assert "write sim.protocol=lift" in capsys.readouterr().err
+    assert simulate.main(base + ["sim.protocol=hover", "--out", str(out)]) == 2
+    assert "hover" in capsys.readouterr().err

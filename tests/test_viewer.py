@@ -12,15 +12,13 @@ from PIL import Image
 from vsigd.callbacks.common import SEGMENT_SAMPLES, object3d_payload
 from vsigd.cli import main
 from vsigd.plots.figures import DPI
-from vsigd.plots.grasp_page import write_grasp_page
+from vsigd.plots.grasp_page import scene_figure, write_grasp_page
 from vsigd.plots.grasp_scene import RENDER_VIEWS, VIEW_SIZE, GraspScene, render_scene
 
-SCENE_JSON = re.compile(r'<script id="scene" type="application/json">(.*?)</script>', re.S)
 
-
-def page_scene(path) -> tuple[str, dict]:
-    text = path.read_text(encoding="utf-8")
-    return text, json.loads(SCENE_JSON.search(text).group(1))
+def hand_traces(figure):
+    """The figure's hands: its line traces, in the grasps' order."""
+    return [tr for tr in figure.data if tr.type == "scatter3d" and tr.mode == "lines"]
 
 
 def random_grasps(n, seed=0):
@@ -43,19 +41,35 @@ def test_page_holds_the_grasps_asked_for_without_any_network(box, tmp_path):
     scene = GraspScene(points, random_grasps(9), scores=np.linspace(-2, 3, 9), mesh=mesh,
                        title="box")
     for k in (9, 4):
+        figure = scene_figure(scene.top(k))
+        hands = hand_traces(figure)
+        assert len(hands) == k and [h.meta for h in hands] == list(range(k))
         path = write_grasp_page(tmp_path / f"top{k}.html", scene.top(k))
-        text, data = page_scene(path)
-        assert "http" not in text
-        assert data["grasps"] == k and len(data["hands"]) == k
-        assert f'data-grasps="{k}"' in text
-        assert [h["index"] for h in data["hands"]] == list(range(k))
+        text = path.read_text(encoding="utf-8")
+        assert not re.search(r'<script[^>]+src="https?:', text)  # plotly.js is in the page
+        assert "Plotly.newPlot" in text and f"box: {k} grasps" in text
     assert not list(tmp_path.glob(".*"))  # written atomically: no temporary left
     # coloured by energy, the best (first) hand the scale's best end; clouds subsampled
-    assert data["colour_by"] == "score" and data["legend"]["kind"] == "scale"
-    assert data["hands"][0]["colour"] == data["legend"]["stops"][0]
-    assert len({h["colour"] for h in data["hands"]}) == 4
-    assert 0 < len(data["points"]) <= 3000 and data["mesh"]["faces"]
-    assert len(text) < 400_000
+    assert scene.colour_by == "score"
+    legend = scene.legend()
+    assert hands[0].line.color == legend["stops"][0]
+    assert len({h.line.color for h in hands}) == 4
+    cloud = next(tr for tr in figure.data if tr.type == "scatter3d" and tr.mode == "markers")
+    assert 0 < len(cloud.x) <= 3000
+    (shaded,) = [tr for tr in figure.data if tr.type == "mesh3d"]
+    assert len(shaded.i) == len(mesh.faces) and figure.layout.scene.aspectmode == "data"
+
+
+def test_pages_of_a_report_share_one_script(box, tmp_path):
+    mesh, points = box
+    scene = GraspScene(points, random_grasps(5), mesh=mesh)
+    first = write_grasp_page(tmp_path / "a.html", scene, shared_script=True)
+    second = write_grasp_page(tmp_path / "b.html", scene.top(2), shared_script=True)
+    script = tmp_path / "plotly.min.js"
+    assert script.stat().st_size > 1_000_000  # plotly.js itself, once
+    for page in (first, second):
+        text = page.read_text(encoding="utf-8")
+        assert 'src="plotly.min.js"' in text and page.stat().st_size < 400_000
 
 
 def test_page_colours_by_outcome_and_names_the_failure(box, tmp_path):
@@ -64,15 +78,17 @@ def test_page_colours_by_outcome_and_names_the_failure(box, tmp_path):
     reason = np.array(["success", "slipped", "success", "empty", "lost_shaking"])
     scene = GraspScene(points, random_grasps(5), scores=np.arange(5.0), success=success,
                        reason=reason)
-    _, data = page_scene(write_grasp_page(tmp_path / "outcome.html", scene))
-    assert data["colour_by"] == "outcome"
-    colours = [h["colour"] for h in data["hands"]]
+    hands = hand_traces(scene_figure(scene))
+    assert scene.colour_by == "outcome"
+    colours = [h.line.color for h in hands]
     assert colours[0] == colours[2] != colours[1] == colours[3]
-    green, red = (e["colour"] for e in data["legend"]["entries"])
+    green, red = (e["colour"] for e in scene.legend()["entries"])
     assert colours[0] == green and colours[1] == red
-    assert [h["success"] for h in data["hands"]] == success.tolist()
-    assert data["hands"][1]["reason"] == "slipped"
-    assert [e["label"] for e in data["legend"]["entries"]] == ["held (2)", "lost (3)"]
+    assert "held" in hands[0].hovertext and "lost (slipped)" in hands[1].hovertext
+    assert "energy 1" in hands[1].hovertext
+    # one legend entry per outcome, named with its count
+    assert [h.name for h in hands if h.showlegend] == ["held (2)", "lost (3)"]
+    assert {h.legendgroup for h in hands} == {"held", "lost"}
 
 
 def test_mismatched_arrays_are_named():
@@ -107,8 +123,8 @@ def test_view_command_writes_page_and_render(box, tmp_path, capsys):
     assert main(["view", str(npz)]) == 0
     page = tmp_path / "grasps.html"
     assert capsys.readouterr().out.strip() == str(page)
-    _, data = page_scene(page)
-    assert data["grasps"] == 8 and data["colour_by"] == "outcome"
+    text = page.read_text(encoding="utf-8")
+    assert "grasps.npz: 8 grasps" in text and "held (3)" in text and "lost (5)" in text
 
     cloud = tmp_path / "scan.npy"
     np.save(cloud, points[:500])
@@ -117,8 +133,9 @@ def test_view_command_writes_page_and_render(box, tmp_path, capsys):
     out, png = tmp_path / "top.html", tmp_path / "top.png"
     assert main(["view", str(npz), "--pointcloud", str(cloud), "--mesh", str(mesh_file),
                  "--top", "3", "--out", str(out), "--render", str(png)]) == 0
-    _, data = page_scene(out)
-    assert data["grasps"] == 3 and len(data["points"]) == 500 and data["mesh"] is not None
+    text = out.read_text(encoding="utf-8")
+    assert "grasps.npz: 3 grasps" in text and "cloud (500 points)" in text
+    assert '"type":"mesh3d"' in text
     with Image.open(png) as image:
         assert image.size[0] > image.size[1] > 100
 

@@ -4,15 +4,17 @@ Lightning subcommands (``fit``, ``validate``, ``test``, ``predict``) go to Light
 others (``simulate``, ``reconstruct``, ``grasp``, ``evaluate``, ``evaluate-shapes``,
 ``label-grasps``, ``demo``, ``view``) are plain argparse programs in ``vsigd.commands``.
 ``main(args)`` takes an argument list so tests drive the real CLI.
-Lightning commands also take bare ``key=value`` overrides (``trainer.max_epochs=5``), like
-``python -m data_prep build``.
+Every command takes ``--config file.yaml`` and bare ``key=value`` overrides
+(``trainer.max_epochs=5``, ``gropt.gamma_pinch=50``), like ``python -m data_prep build``
+(vsigd.command_line).
 """
 
 from __future__ import annotations
 
 import importlib
-import re
 import sys
+
+from vsigd.command_line import as_option
 
 COMMANDS = {
     "simulate": "vsigd.commands.simulate",
@@ -34,15 +36,6 @@ commands:
 run `python -m vsigd <command> --help` for a command's options"""
 
 
-_DOTLIST = re.compile(r"^[A-Za-z_][\w.]*=")
-
-
-def as_option(arg: str) -> str:
-    """``trainer.max_epochs=5`` -> ``--trainer.max_epochs=5``: the dotlist overrides every
-    vsigd and data_prep command takes, in the form LightningCLI parses."""
-    return f"--{arg}" if _DOTLIST.match(arg) else arg
-
-
 def main(args=None) -> int:
     from_command_line = args is None
     args = list(sys.argv[1:] if args is None else args)
@@ -55,7 +48,7 @@ def main(args=None) -> int:
     if command in LIGHTNING_COMMANDS:
         from vsigd.lightning_cli import lightning_main
 
-        dotlist = [as_option(a) for a in args]
+        dotlist = [as_option(a, dashes=False) for a in args]
         lightning_main(None if from_command_line and dotlist == args else dotlist)
         return 0
     print(f"unknown command {command!r}\n\n{USAGE}", file=sys.stderr)

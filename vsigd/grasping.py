@@ -3,10 +3,16 @@
     from vsigd.grasping import GraspGenerator
 
     generator = GraspGenerator.from_checkpoint("runs/grasp_ebm/checkpoints/last.ckpt",
-                                               gripper_sdf="runs/gripper_sdf/checkpoints/last.ckpt")
-    grasps, energies = generator.generate(points, num=100, gropt=True)
+                                               gripper_sdf="runs/gripper_sdf/checkpoints/last.ckpt",
+                                               overrides={"gropt.enabled": True})
+    grasps, energies = generator.generate(points, num=100)
     # grasps: (100, 4, 4) T_obj_grasp in the cloud's frame (metres), best first: grasps the
     # cloud does not rule out (vsigd.sampling.selection) first, each group by energy
+
+How they are drawn is ``generator.settings`` (vsigd.sampling.settings.GraspSettings: the
+sampler's, the selection's and GrOpt's settings, the checkpoint's unless overridden), the same
+object the commands build from their config and ``key=value`` overrides; one call can draw
+differently with ``generate(..., settings=generator.settings.override({...}))``.
 
 Frames: a model trained with ``rotate: z`` (configs/grasp_ebm.yaml, the default) has seen its
 objects turned about the vertical only, so give it clouds in a gravity-aligned frame with z up
@@ -37,9 +43,9 @@ place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts the
 (B, num, 4, 4) grasps and (B, num) energies.
 
 With a grasp critic (vsigd.tasks.grasp_critic), the candidates are ranked by its predicted
-success instead (within the better half by energy: ``selection={"critic_gate": 1.0}`` lets it
-order them all), its -log P(success) x ``CRITIC_GUIDANCE`` joins the noise-free steps' cost
-(``critic_guidance=0`` ranks only), and the scores are minus its log-probability:
+success instead (within the better half by energy: ``{"selection.critic_gate": 1.0}`` lets it
+order them all), its -log P(success) x ``critic_guidance`` joins the noise-free steps' cost
+(``{"critic_guidance": 0}`` ranks only), and the scores are minus its log-probability:
 
     generator = GraspGenerator.from_checkpoint("runs/grasp_ebm/checkpoints/last.ckpt",
                                                critic="runs/grasp_critic/checkpoints/last.ckpt")
@@ -48,6 +54,7 @@ order them all), its -log P(success) x ``CRITIC_GUIDANCE`` joins the noise-free 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import warnings
 
@@ -56,9 +63,10 @@ import numpy as np
 from vsigd.data.pointcloud_files import validate_point_cloud
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import invert, transform_points
-from vsigd.sampling.gropt import GrOptConfig
-from vsigd.sampling.langevin import LangevinConfig
-from vsigd.sampling.selection import SelectionConfig
+from vsigd.sampling.grasp_sampler import sample_grasps
+from vsigd.sampling.settings import CRITIC_GUIDANCE, GraspRequest, GraspSettings
+
+__all__ = ["CRITIC_GUIDANCE", "DepthGrasps", "GraspGenerator", "clears_table"]
 
 # An encoder needs enough points to see a shape (vsigd.commands.reconstruct uses the same floor).
 MIN_POINTS = 32
@@ -69,12 +77,6 @@ TABLE_MARGIN_M = 0.005
 # Rounds that refill dropped grasps sample 2x, then 4x the grasps asked for: where fewer than a
 # quarter clear the table, the plane, the pose or the model is at fault, not the sample size.
 MAX_TABLE_OVERSAMPLE = 4
-
-# the critic's -log P(success), times this, in the noise-free steps when a critic is given:
-# chosen on the ACRONYM validation split (ours + critic 0.830 -> 0.838 at 1024 points, 0.741
-# -> 0.760 on single views; 20: 0.838 and 0.752), then +2.1 / +2.6 points at 1024 points on
-# the test split (docs/journal, "The critic in the noise-free steps")
-CRITIC_GUIDANCE = 5.0
 
 
 class FrameWarning(UserWarning):
@@ -107,33 +109,31 @@ def clears_table(grasps_camera: np.ndarray, plane, margin: float = TABLE_MARGIN_
 
 
 class GraspGenerator:
-    def __init__(self, task, gripper_sdf=None, sampler: LangevinConfig | None = None,
-                 gropt: GrOptConfig | None = None, selection: SelectionConfig | None = None,
-                 critic=None, training_rotation: str | None = None):
+    """The networks of grasp inference (a GraspEBM's energy, optionally a GripperSDF for GrOpt
+    and a grasp critic) and the settings they are sampled with."""
+
+    def __init__(self, task, gripper_sdf=None, critic=None, settings: GraspSettings | None = None,
+                 training_rotation: str | None = None):
         """``task``: a trained vsigd.tasks.grasp_ebm.GraspEBMTask; ``gripper_sdf``: a
-        GripperSDFNet (needed for GrOpt); ``sampler``, ``gropt``, ``selection``: override the
-        checkpoint's; ``critic``: a trained vsigd.tasks.grasp_critic.GraspCriticTask that ranks
-        the candidates (used by ``generate`` unless ``use_critic=False``);
-        ``training_rotation``: the ``rotate`` of the task's training data (one of
-        vsigd.data.items.ROTATIONS, None when unknown), which says the frames it can take."""
+        GripperSDFNet (needed for GrOpt); ``critic``: a trained
+        vsigd.tasks.grasp_critic.GraspCriticTask that ranks the candidates (unless
+        ``settings.use_critic`` is False); ``settings``: how grasps are drawn (default: the
+        task's, ``task.settings``); ``training_rotation``: the ``rotate`` of the task's training
+        data (one of vsigd.data.items.ROTATIONS, None when unknown), which says the frames it
+        can take."""
         self.training_rotation = training_rotation
-        self.task = task.eval()
+        self.task = task  # in eval mode while it samples (evaluation_mode)
         self.gripper_sdf = gripper_sdf.eval() if gripper_sdf is not None else None
         self.critic = critic.eval() if critic is not None else None
-        self.sampler = sampler or task.sampler
-        self.gropt = gropt or task.gropt
-        self.selection = selection or task.selection
+        self.settings = settings or task.settings
 
     @classmethod
-    def from_checkpoint(cls, ckpt, gripper_sdf=None, device: str = "cpu",
-                        sampler: dict | None = None, gropt: dict | None = None,
-                        selection: dict | None = None, critic=None) -> GraspGenerator:
+    def from_checkpoint(cls, ckpt, gripper_sdf=None, critic=None, device: str = "cpu",
+                        overrides: dict | None = None) -> GraspGenerator:
         """Load a GraspEBM checkpoint (and a GripperSDF checkpoint for GrOpt, a GraspCritic
-        checkpoint to rank the candidates).
-
-        ``sampler`` / ``gropt`` / ``selection``: overrides of single settings, e.g.
-        {"num_levels": 30} or {"oversample": 1}.
-        """
+        checkpoint to rank the candidates); ``overrides`` change the checkpoint's settings by
+        dotted name, e.g. {"gropt.enabled": True, "sampler.num_levels": 30}
+        (GraspSettings.override)."""
         from vsigd.tasks.checkpoints import load_task, training_rotation
 
         task = load_task(ckpt, "grasp_ebm", map_location=device).to(device)
@@ -142,26 +142,21 @@ class GraspGenerator:
             sdf = load_task(gripper_sdf, "gripper_sdf", map_location=device).to(device).net
         if critic is not None:
             critic = load_task(critic, "grasp_critic", map_location=device).to(device)
-        return cls(task, sdf, _override(task.sampler, sampler, "sampler"),
-                   _override(task.gropt, gropt, "gropt"),
-                   _override(task.selection, selection, "selection"), critic,
-                   training_rotation(ckpt))
+        return cls(task, sdf, critic, task.settings.override(overrides), training_rotation(ckpt))
 
-    def generate(self, points, num: int = 100, gropt: bool = False, seed: int = 0,
-                 progress: bool = False, energy_model=None, use_critic: bool = True,
-                 critic_guidance: float = CRITIC_GUIDANCE, collision_points=None,
-                 viewpoint=None):
+    def generate(self, points, num: int = 100, settings: GraspSettings | None = None,
+                 seed: int = 0, viewpoint=None, collision_points=None, energy_model=None,
+                 progress: bool = False):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
         scores, best first (feasible grasps first under selection); (B, num, 4, 4) and
-        (B, num) for a list of B clouds. Scores are the final energies (+ GrOpt's cost with
-        ``gropt``), or with the generator's critic (and ``use_critic``) minus the critic's
-        log-probability of success, by which the candidates are then ranked.
+        (B, num) for a list of B clouds. Scores are the final energies (+ GrOpt's cost when it
+        refines), or with the generator's critic (and ``settings.use_critic``) minus the
+        critic's log-probability of success, by which the candidates are then ranked.
+        ``settings``: how they are drawn (default: ``self.settings``).
         ``energy_model`` replaces the network's conditioned energy (e.g. the oracle of
         vsigd.sampling.oracle) under the same sampler, selection and GrOpt.
-        ``critic_guidance`` > 0 (CRITIC_GUIDANCE unless given) also adds the critic's -log
-        P(success), times that weight, to the cost of the noise-free steps; 0 ranks only.
         ``collision_points`` (a cloud, or one per cloud, in the same frame): what the
         selection checks the open hand against instead of the object's points, e.g. a scene
         cloud from more cameras that also sees the side facing away from this view; the model
@@ -196,15 +191,12 @@ class GraspGenerator:
                 raise ValueError(f"viewpoint: expected one per cloud ({len(clouds)}), got "
                                  f"{len(given)}")
             viewpoints = [None if v is None else viewpoint_array(v) for v in given]
-        if gropt and self.gripper_sdf is None:
-            raise ValueError("gropt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
-                             "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
-        grasps, energies = self.task.sample_grasps(
-            clouds, int(num), gripper_sdf=self.gripper_sdf if gropt else None,
-            sampler=self.sampler, gropt=self.gropt, selection=self.selection,
-            critic=self.critic if use_critic else None, seed=seed, progress=progress,
-            energy_model=energy_model, critic_guidance=critic_guidance if use_critic else 0.0,
-            collision_clouds=collision_clouds, viewpoints=viewpoints)
+        request = GraspRequest(clouds, int(num), settings or self.settings, seed, viewpoints,
+                               collision_clouds, progress=progress)
+        with evaluation_mode(self.task):
+            grasps, energies = sample_grasps(
+                energy_model or self.task.conditioned_energy(averaged=True), request,
+                self.task.translation_scale, self.gripper_sdf, self.critic, self.task.device)
         return (grasps[0], energies[0]) if single else (grasps, energies)
 
     def generate_from_depth(self, depth, intrinsics, mask=None, depth_scale: float = 1.0,
@@ -282,14 +274,16 @@ class GraspGenerator:
         return grasps[kept], energies[kept], int(dropped)
 
 
-def _override(config, changes: dict | None, name: str):
-    if not changes:
-        return config
-    known = {f.name for f in dataclasses.fields(config)}
-    unknown = sorted(set(changes) - known)
-    if unknown:
-        raise ValueError(f"{name}: unknown setting(s) {unknown}; settings are {sorted(known)}")
-    return dataclasses.replace(config, **changes)
+@contextlib.contextmanager
+def evaluation_mode(module):
+    """``module`` in eval mode for the block, then back in the mode it was in (a validation
+    callback samples from a model that is training)."""
+    was_training = module.training
+    module.eval()
+    try:
+        yield module
+    finally:
+        module.train(was_training)
 
 
 def viewpoint_array(value) -> np.ndarray:

@@ -13,8 +13,8 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
-from data_prep.seeding import rng_for
 from data_prep.sources.base import ObjectSpec, RawObject
+from vsigd.data.seeding import rng_for
 
 SECTIONS = 48  # facets around an axis: ~0.2% radius error, meshes of a few thousand faces
 

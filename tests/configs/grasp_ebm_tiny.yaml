@@ -18,6 +18,7 @@ model:
       init_args: {num_points: 8, point_dim: 4, hidden: 32, layers: 4, noise_dim: 8,
                   head_hidden: 32}
     sampler: {num_levels: 3, steps_per_level: 1, final_steps: 2}
+    selection: {oversample: 1, max_oversample: null}  # no selection: tests ask for it
 data:
   class_path: vsigd.data.grasp_data.GraspDataModule
   init_args:

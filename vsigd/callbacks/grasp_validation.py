@@ -16,6 +16,7 @@ import numpy as np
 
 from vsigd.callbacks.common import due, log_figure, log_objects3d, preview_path
 from vsigd.data.objects import read_object
+from vsigd.grasping import GraspGenerator
 from vsigd.metrics.emd import emd_episodes
 from vsigd.plots.grasps import plot_grasp_panels
 
@@ -41,7 +42,7 @@ class GraspValidationCallback(L.Callback):
         objects = [read_object(dataset.reader.group(shard, oid), oid)
                    for oid, shard in dataset.objects[: self.num_objects]]
         clouds = [obj.cloud(num_points=self.num_points) for obj in objects]
-        grasps, _ = pl_module.sample_grasps(clouds, self.num_grasps)
+        grasps, _ = GraspGenerator(pl_module).generate(clouds, self.num_grasps)
         simulator = GraspSimulator(self.sim_config)
         srs, emds, floors, panels = [], [], [], []
         for obj, cloud, G in zip(objects, clouds, grasps, strict=True):

@@ -41,6 +41,7 @@ TRAINING = (
 @dataclass(frozen=True)
 class Preset:
     data_config: str
+    eval_config: str  # the named evaluation of configs/eval/ run on the test split
     data: str
     runs: str
     out: str
@@ -49,19 +50,20 @@ class Preset:
 
 
 PRESETS = {
-    # minutes: a fresh checkout on Dec 18; the evaluation with the oracle on Dec 20 (7.0 min
-    # against 3.7 without it; docs/results.md)
-    "demo": Preset("configs/data/demo.yaml", "data/demo", "runs/demo", "reports/demo",
+    # minutes: a fresh checkout on Dec 18; the evaluation with the oracle on Dec 20
+    # (docs/benchmarks.md, "Where it stands")
+    "demo": Preset("configs/data/demo.yaml", "configs/eval/demo_test.yaml", "data/demo",
+                   "runs/demo", "reports/demo",
                    {"data": 12, "gripper_sdf": 3, "shape_vae": 22, "grasp_ebm": 34,
                     "evaluate": 7}),
     # 106 training files: 30 ShapeVAE epochs (53 steps each; the last 1000 after its KL warm-up)
-    # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs on Dec 15;
-    # measured end to end at 124 min on a loaded 2-core machine with 20 ShapeVAE epochs
-    # (docs/benchmarks.md, docs/results.md)
-    # minutes: a fresh checkout on Dec 18 (docs/benchmarks.md, "make acronym")
-    "acronym": Preset("configs/data/acronym_subset.yaml", "data/acronym_subset", "runs/acronym",
-                      "reports/acronym", {"data": 4, "gripper_sdf": 3, "shape_vae": 17,
-                                          "grasp_ebm": 44, "evaluate": 27},
+    # and 70 GraspEBM epochs (106 steps each): SR still rising from 40 to 70 epochs
+    # (docs/journal, "The levers one by one")
+    # minutes: a fresh checkout on Dec 23 (docs/benchmarks.md, "Where it stands")
+    "acronym": Preset("configs/data/acronym_subset.yaml", "configs/eval/acronym_test.yaml",
+                      "data/acronym_subset", "runs/acronym", "reports/acronym",
+                      {"data": 4, "gripper_sdf": 3, "shape_vae": 19, "grasp_ebm": 45,
+                       "evaluate": 31},
                       {"shape_vae": 30, "grasp_ebm": 70}),
 }
 
@@ -94,15 +96,15 @@ def _run(step: str, argv: list[str]) -> float:
     return time.perf_counter() - start
 
 
-def evaluate_command(args, runs: Path) -> list[str]:
-    """The evaluation of the trained stages on the test split: with and without GrOpt, at 1024
-    and 128 points and on single views, and the oracle beside the model (the network's gap to
-    what the sampler and the simulator allow)."""
-    return ["vsigd", "evaluate", "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
-            "--data", args.data, "--split", "test", "--out", args.out,
-            "--num-points", "128,1024", "--partial", "--partial-views", "1",
-            "--gropt", "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
-            "--oracle", "--num-grasps", str(args.num_grasps), "--workers", str(args.workers)]
+def evaluate_command(args, preset: Preset, runs: Path) -> list[str]:
+    """The preset's named evaluation (configs/eval/) of the trained stages: the test split with
+    and without GrOpt, at 1024 and 128 points and on single views, and the oracle beside the
+    model (the network's gap to what the sampler and the simulator allow)."""
+    return ["vsigd", "evaluate", "--config", preset.eval_config,
+            "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
+            "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
+            "--data", args.data, "--out", args.out,
+            "--num-grasps", str(args.num_grasps), "--workers", str(args.workers)]
 
 
 def main(argv=None) -> int:
@@ -135,7 +137,7 @@ def main(argv=None) -> int:
                              py + ["vsigd", "fit", "--config", config, *overrides])
     timings["evaluate"] = _run(f"5/5 evaluating on the held-out objects "
                                f"(~{preset.minutes['evaluate']} min)",
-                               py + evaluate_command(args, runs))
+                               py + evaluate_command(args, preset, runs))
     total = time.perf_counter() - start
     for name, *_ in TRAINING:  # the configs each stage trained with, beside the report
         saved = runs / name / "config.yaml"

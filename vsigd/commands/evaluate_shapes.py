@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vsigd import command_line as cl
+
 COLUMNS = ["model", "input", "object_id", "category", "cd_mm", "cd_l2_mm2", "cd_norm",
            "cd_l2_norm", "uhd_mm", "normal_consistency", "fscore_2mm", "fscore_5mm",
            "components", "closed", "failed", "seconds"]
@@ -40,12 +42,11 @@ def _named_checkpoint(text: str) -> tuple[str, str]:
 
 def _sizes(text: str) -> list[int]:
     try:
-        sizes = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--num-points takes sizes like 1024,128, got {text!r}") from None
-    if not sizes or min(sizes) <= 0:
-        raise argparse.ArgumentTypeError(f"--num-points takes positive sizes, got {text!r}")
+        sizes = cl.int_list(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    if not sizes:
+        raise argparse.ArgumentTypeError(f"--num-points takes sizes like 1024,128, got {text!r}")
     return sizes
 
 
@@ -54,15 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ckpt", action="append", required=True, type=_named_checkpoint,
                    help="NAME=PATH of a ShapeVAE checkpoint; repeat to compare models")
-    p.add_argument("--data", required=True, help="dataset folder from `python -m data_prep build`")
-    p.add_argument("--split", default="test", choices=("train", "val", "test"))
+    cl.add_dataset_options(p, split="test")
     p.add_argument("--num-points", type=_sizes, default=[1024],
                    help="the stored fixed subsets the model sees, e.g. 1024,512,256,128 "
                         "(default 1024)")
     p.add_argument("--view", type=int, default=None,
                    help="also encode each object's rendered single view V")
     p.add_argument("--resolution", type=int, default=64, help="marching-cubes grid per axis")
-    p.add_argument("--limit", type=int, default=None, help="only the first N objects")
     p.add_argument("--out", required=True, help="report folder")
     return p
 

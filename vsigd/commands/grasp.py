@@ -1,24 +1,28 @@
 """``python -m vsigd grasp``: grasps for a point cloud or a depth image with a trained GraspEBM.
 
     python -m vsigd grasp --ckpt runs/grasp_ebm/checkpoints/last.ckpt --pointcloud scan.ply \\
-        --num 100 [--gropt --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt] \\
+        --num-grasps 100 [--gropt --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt] \\
         [--critic runs/grasp_critic/checkpoints/last.ckpt] [--mesh object.obj] --out grasps.npz
 
 Writes ``grasps`` (N, 4, 4) T_obj_grasp in the cloud's frame (metres), ``energies`` (N,) (the
 scores they are ranked by: the final energies, + GrOpt's cost with ``--gropt``; under selection
 the grasps the cloud does not rule out first, each group lowest score first), with ``--critic``
 the candidates ranked by the grasp critic instead (within the better half by energy,
-``--critic-gate``; ``energies`` then hold minus the critic's log-probability of success, and
-``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from the grasp
-simulator (and ``reason`` (N,), its verdict: success, slipped, ...), and ``config`` (the
-settings used, as JSON). ``--collision-cloud scene.ply`` (same frame as the object's points:
-with a depth image and --camera-pose the world's, else the camera's): the points the selection
-checks the open hand against instead of the object's, e.g. a scene cloud from more cameras that
+``selection.critic_gate``; ``energies`` then hold minus the critic's log-probability of
+success, and ``success_prob`` (N,) that probability), with ``--mesh`` also ``success`` (N,) from
+the grasp simulator (and ``reason`` (N,), its verdict: success, slipped, ...), and ``config``
+(the settings used, as JSON; the resolved command line is also written beside it as
+``<out>.config.yaml``, which ``--config`` takes). ``--collision-cloud scene.ply`` (same frame
+as the object's points: with a depth image and --camera-pose the world's, else the camera's):
+the points the selection checks the open hand against instead of the object's, e.g. a scene
+cloud from more cameras that
 also sees the side this view misses; the model is conditioned on the object's points alone.
 ``--viewpoint X,Y,Z`` (the camera centre of a single-view cloud, in its frame; a depth image
 gives its own): the selection also drops grasps that would start in the view's mirrored far
 side, and GrOpt's collision cost sees it (vsigd.sampling.selection; ``--no-mirror`` guesses no
-far side).
+far side). The sampler's, the selection's and GrOpt's settings are the checkpoint's unless
+overridden by ``key=value`` (``sampler.prune_sigma=0.16 selection.oversample=3``: faster, at
+some SR; docs/journal, "A setting within 2.4 s") or a ``--config`` file.
 ``--view grasps.html`` and ``--render grasps.png`` also draw them (``python -m vsigd view``
 does the same for a written file).
 
@@ -45,23 +49,38 @@ the config holds the plane (``table_plane``, camera frame) and how many were dro
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from vsigd.commands.settings import key_value_settings
+from vsigd import command_line as cl
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd grasp", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--ckpt", required=True, help="a GraspEBM checkpoint (stage grasp_ebm)")
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd grasp", __doc__)
+    cl.add_generator_options(p, "refine with GrOpt (collision and pinch costs); needs "
+                                "--gripper-sdf")
     p.add_argument("--pointcloud", default=None,
                    help="the object's points in metres: .npy, .npz, .ply, .xyz or .pcd (or give "
                         "--depth)")
+    p.add_argument("--num-grasps", type=int, default=100, help="grasps to sample")
+    p.add_argument("--out", required=True, help=".npz file to write")
+    p.add_argument("--viewpoint", default=None, metavar="X,Y,Z",
+                   help="with --pointcloud: the cloud is one camera's view from this centre "
+                        "(metres, the cloud's frame); the selection also rejects grasps that "
+                        "would start in its mirrored far side (a depth image gets it from the "
+                        "camera)")
+    p.add_argument("--mesh", default=None,
+                   help="the object's mesh (metres, the cloud's frame; with --depth the camera's, "
+                        "or the world's with --camera-pose): simulate every grasp")
+    p.add_argument("--view", default=None, metavar="PAGE.html",
+                   help="also write a 3D page of the grasps (one file, no network: open it from "
+                        "disk); coloured by simulated outcome with --mesh, else by energy")
+    p.add_argument("--render", default=None, metavar="PICTURE.png",
+                   help="also write a PNG of the grasps from three sides, coloured as --view")
+    cl.add_run_options(p, workers=False)
     depth = p.add_argument_group("depth camera input (instead of --pointcloud)")
     depth.add_argument("--depth", default=None,
                        help="a depth image: 16-bit PNG or .npy (H, W), zero = no reading")
@@ -71,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     depth.add_argument("--mask", default=None,
                        help="PNG or .npy of the depth image's size, nonzero on the object "
                             "(default: --crop, else the largest thing on the table plane)")
-    depth.add_argument("--depth-scale", type=float, default=None,
+    depth.add_argument("--depth-scale", type=float | None, default=None,
                        help="metres per depth unit (default: by the image's type, 0.001 for "
                             "integer depth (millimetres, as 16-bit PNGs of RealSense, Kinect "
                             "and ZED hold) and 1 for float depth (metres); TUM RGB-D PNGs: "
@@ -82,80 +101,22 @@ def build_parser() -> argparse.ArgumentParser:
     depth.add_argument("--crop", default=None, metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
                        help="keep the points inside this box, metres (world frame with "
                             "--camera-pose, else camera frame)")
-    depth.add_argument("--no-table-filter", dest="table_filter", action="store_false",
-                       help="keep grasps whose hand reaches below the table plane (by default "
-                            "they are dropped and more are sampled in their place)")
-    p.add_argument("--collision-cloud", default=None, metavar="CLOUD",
-                   help="points the selection checks the open hand against instead of the "
-                        "object's (e.g. a scene cloud from more cameras; the frame the grasps "
-                        "are sampled in)")
-    p.add_argument("--viewpoint", default=None, metavar="X,Y,Z",
-                   help="with --pointcloud: the cloud is one camera's view from this centre "
-                        "(metres, the cloud's frame); the selection also rejects grasps that "
-                        "would start in its mirrored far side (a depth image gets it from the "
-                        "camera)")
-    p.add_argument("--no-mirror", dest="mirror", action="store_false",
-                   help="guess no far side of the view: the selection and GrOpt see the "
-                        "points alone (as without --viewpoint; for --depth too)")
-    p.add_argument("--num", type=int, default=100, help="grasps to sample (default 100)")
-    p.add_argument("--gropt", action="store_true",
-                   help="refine with GrOpt (collision and pinch costs); needs --gripper-sdf")
-    p.add_argument("--gripper-sdf", default=None, help="a GripperSDF checkpoint, for --gropt")
-    p.add_argument("--critic", default=None,
-                   help="a GraspCritic checkpoint (stage grasp_critic): rank the candidates by "
-                        "its predicted success")
-    p.add_argument("--critic-gate", type=float, default=None, metavar="F",
-                   help="with --critic: it orders the best F of the candidates by energy, "
-                        "the rest follow by energy (default: the selection's, 0.5; 1: the "
-                        "critic orders them all)")
-    p.add_argument("--mesh", default=None,
-                   help="the object's mesh (metres, the cloud's frame; with --depth the camera's, "
-                        "or the world's with --camera-pose): simulate every grasp")
-    p.add_argument("--mass", type=float, default=None, help="kg, for --mesh (default: from "
-                   "the simulator's density)")
-    p.add_argument("--friction", type=float, default=None, help="for --mesh (default: the "
-                   "simulator's)")
-    p.add_argument("--out", required=True, help=".npz file to write")
-    p.add_argument("--view", default=None, metavar="PAGE.html",
-                   help="also write a 3D page of the grasps (one file, no network: open it from "
-                        "disk); coloured by simulated outcome with --mesh, else by energy")
-    p.add_argument("--render", default=None, metavar="PICTURE.png",
-                   help="also write a PNG of the grasps from three sides, coloured as --view")
-    p.add_argument("--oversample", type=int, default=None,
-                   help="sample this many candidates per grasp and keep the ones the cloud does "
-                        "not rule out, single views too (vsigd.sampling.selection; default: the "
-                        "checkpoint's, and its view_oversample for a single view)")
-    p.add_argument("--max-oversample", type=int, default=None,
-                   help="refill: an object with fewer feasible candidates than grasps asked for "
-                        "samples more, up to this many per grasp (vsigd.sampling.selection; "
-                        "default: the checkpoint's)")
-    p.add_argument("--sampler", type=key_value_settings, default=None, metavar="KEY=VALUE,...",
-                   help="sampler settings over the checkpoint's, e.g. prune_sigma=0.16 (faster, "
-                        "at some SR: docs/journal, 'Pruning the candidates'); "
-                        "vsigd.sampling.langevin.LangevinConfig")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=None,
-                   help="torch CPU threads (default: torch's choice, one per core)")
-    p.add_argument("--progress", action="store_true", help="show the sampler's progress bar")
+    cl.flag(depth, "table-filter", True,
+            "drop grasps whose hand reaches below the table plane and sample more in their "
+            "place (--no-table-filter keeps them)")
+    expert = p.add_argument_group("more inputs")
+    expert.add_argument("--collision-cloud", default=None, metavar="CLOUD",
+                        help="points the selection checks the open hand against instead of the "
+                             "object's (e.g. a scene cloud from more cameras; the frame the "
+                             "grasps are sampled in)")
+    cl.flag(expert, "mirror", True,
+            "guess the far side of a view by mirroring (--no-mirror: the selection and GrOpt "
+            "see the points alone, as without --viewpoint; for --depth too)")
+    cl.add_object_physics(expert, "the simulator's: mass from the volume at its density")
+    expert.add_argument("--threads", type=int | None, default=None,
+                        help="torch CPU threads (default: torch's choice, one per core)")
+    cl.add_sampling_settings(p)
     return p
-
-
-def selection_override(oversample, max_oversample=None, critic_gate=None):
-    """The selection settings given on the command line, over the checkpoint's (None: none)."""
-    given = {k: v for k, v in (("oversample", oversample), ("max_oversample", max_oversample))
-             if v is not None}
-    for key, value in given.items():
-        if value < 1:
-            raise ValueError(f"--{key.replace('_', '-')} must be a positive integer, got {value}")
-    if oversample is not None:  # asked for every cloud, single views included
-        given["view_oversample"] = None
-    if critic_gate is not None:
-        if not 0 < critic_gate <= 1:
-            raise ValueError(f"--critic-gate must be in (0, 1] (1: the critic orders all the "
-                             f"candidates), got {critic_gate}")
-        given["critic_gate"] = critic_gate
-    return given or None
 
 
 def _simulate(mesh_path, grasps, mass, friction):
@@ -219,8 +180,8 @@ def generate_from_depth(generator, inputs: dict, args, extra: dict | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FrameWarning)
         warnings.simplefilter("always", TableWarning)
-        result = generator.generate_from_depth(**inputs, num=args.num, gropt=args.gropt,
-                                               seed=args.seed, progress=args.progress,
+        result = generator.generate_from_depth(**inputs, num=args.num_grasps, seed=args.seed,
+                                               progress=args.progress,
                                                table_clearance=args.table_filter,
                                                **(extra or {}))
     for w in caught:
@@ -251,19 +212,24 @@ def depth_config(args, inputs: dict, result) -> dict:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
     from vsigd.data.pointcloud_files import load_point_cloud
     from vsigd.grasping import GraspGenerator, viewpoint_array
     from vsigd.utils.files import atomic_path
 
-    if args.num < 1:
-        print(f"error: --num must be at least 1, got {args.num}", file=sys.stderr)
+    parser = build_parser()
+    try:
+        args = parser.parse(argv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    if args.num_grasps < 1:
+        print(f"error: --num-grasps must be at least 1, got {args.num_grasps}", file=sys.stderr)
         return 1
     problem = input_error(args)
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         return 1
-    if args.gropt and not args.gripper_sdf:
+    if cl.gropt_enabled(args) and not args.gripper_sdf:
         print("error: --gropt needs --gripper-sdf <GripperSDF checkpoint> (train one with "
               "python -m vsigd fit --config configs/gripper_sdf.yaml)", file=sys.stderr)
         return 1
@@ -281,16 +247,13 @@ def main(argv=None) -> int:
             extra["viewpoint"] = None
         elif viewpoint is not None:
             extra["viewpoint"] = viewpoint
+        refine = cl.gropt_enabled(args)
         generator = GraspGenerator.from_checkpoint(
-            args.ckpt, args.gripper_sdf if args.gropt else None, device=args.device,
-            sampler=args.sampler,
-            selection=selection_override(args.oversample, args.max_oversample,
-                                         args.critic_gate),
-            critic=args.critic)
+            args.ckpt, args.gripper_sdf if refine else None, critic=args.critic,
+            device=args.device, overrides={**cl.sampling_overrides(args), "gropt.enabled": refine})
         if inputs is None:
-            grasps, energies = generator.generate(points, args.num, gropt=args.gropt,
-                                                  seed=args.seed, progress=args.progress,
-                                                  **extra)
+            grasps, energies = generator.generate(points, args.num_grasps, seed=args.seed,
+                                                  progress=args.progress, **extra)
             out = {"grasps": grasps, "energies": energies}
         else:
             result = generate_from_depth(generator, inputs, args, extra)
@@ -306,19 +269,17 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num": args.num,
-              "gropt": args.gropt, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
+    config = {"ckpt": args.ckpt, "pointcloud": args.pointcloud, "num_grasps": args.num_grasps,
+              "gropt": refine, "gripper_sdf": args.gripper_sdf, "critic": args.critic,
               "seed": args.seed, "mesh": args.mesh, "collision_cloud": args.collision_cloud,
               "viewpoint": None if viewpoint is None else viewpoint.tolist(),
-              "mirror": args.mirror,
-              "sampler": dataclasses.asdict(generator.sampler),
-              "gropt_config": dataclasses.asdict(generator.gropt),
-              "selection": dataclasses.asdict(generator.selection)}
+              "mirror": args.mirror, "settings": generator.settings.to_dict()}
     if inputs is not None:
         config.update(depth_config(args, inputs, result))
     out["config"] = np.array(json.dumps(config))
     with atomic_path(args.out, suffix=".npz") as tmp:
         np.savez(tmp, **out)
+    cl.save_config(parser, args, Path(args.out).with_suffix(".config.yaml"))
     if args.critic:
         line = (f"wrote {args.out}: {len(grasps)} grasps, critic success probability "
                 f"{out['success_prob'].max():.2f} to {out['success_prob'].min():.2f}")
@@ -329,7 +290,7 @@ def main(argv=None) -> int:
         line += f", simulated success rate {out['success'].mean():.2f}"
     print(line)
     if args.view or args.render:
-        from vsigd.commands.view import write_views
+        from vsigd.plots.grasp_files import write_views
 
         try:  # the cloud the generator used: the loaded one, else the file's depth points
             for path in write_views(args.out, points, args.mesh, args.view, args.render):

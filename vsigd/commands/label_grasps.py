@@ -17,11 +17,12 @@ with the same settings skips the objects already labelled. Train the critic with
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
+
+from vsigd import command_line as cl
 
 # The clouds the generator's candidates are drawn for, a share each: the evaluation's 1024 and
 # 128 points and a single rendered view, so the critic learns the mistakes it will rank on each.
@@ -39,22 +40,16 @@ def generator_clouds(obj, index: int) -> list[np.ndarray]:
     return clouds
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd label-grasps", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", required=True, help="dataset folder from `python -m data_prep build`")
-    p.add_argument("--split", default="train", choices=("train", "val", "test"))
-    p.add_argument("--per-object", type=int, default=64,
-                   help="candidates per object (default 64)")
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd label-grasps", __doc__)
+    cl.add_dataset_options(p, split="train")
+    p.add_argument("--per-object", type=int, default=64, help="candidates per object")
     p.add_argument("--generator", default=None,
                    help="a GraspEBM checkpoint whose samples are labelled too")
     p.add_argument("--generator-fraction", type=float, default=0.5,
-                   help="share of the candidates sampled by --generator (default 0.5)")
-    p.add_argument("--workers", type=int, default=1, help="simulator worker processes")
+                   help="share of the candidates sampled by --generator")
     p.add_argument("--out", required=True, help="the .h5 file to write (and resume)")
-    p.add_argument("--limit", type=int, default=None, help="only the first N objects")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cl.add_run_options(p)
     return p
 
 
@@ -107,14 +102,15 @@ def candidates(obj, index: int, args, generator) -> tuple[np.ndarray, np.ndarray
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
     from tqdm.auto import tqdm
 
     from vsigd.data.critic_data import EXTRA_KINDS, read_extra_labels, write_extra_labels
     from vsigd.data.objects import read_object
     from vsigd.data.shards import ShardReader, load_manifest, split_objects
 
+    parser = build_parser()
     try:
+        args = parser.parse(argv)
         check_args(args)
         manifest = load_manifest(args.data)
         objects = split_objects(manifest, args.split)[: args.limit]
@@ -135,20 +131,21 @@ def main(argv=None) -> int:
 
             # the raw candidates, as the critic sees them: no selection by the cloud
             generator = GraspGenerator.from_checkpoint(args.generator,
-                                                       selection={"oversample": 1})
+                                                       overrides={"selection.oversample": 1})
         from vsigd.sim import GraspSimulator
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
 
     simulator = GraspSimulator()
+    cl.save_config(parser, args, Path(args.out).with_suffix(".config.yaml"))
     reader = ShardReader(args.data)
     todo = [(i, oid, shard) for i, (oid, shard) in enumerate(objects) if oid not in labels]
     if len(todo) < len(objects):
         print(f"{args.out}: {len(objects) - len(todo)} of {len(objects)} objects already "
               "labelled, resuming")
     bar = tqdm(todo, desc=f"label-grasps {args.split}", unit="object",
-               disable=args.no_progress)
+               disable=not args.progress)
     for index, object_id, shard in bar:
         obj = read_object(reader.group(shard, object_id), object_id)
         grasps, kind = candidates(obj, index, args, generator)

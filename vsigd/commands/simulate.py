@@ -3,67 +3,48 @@
     python -m vsigd simulate --grasps ../shared/data/acronym/grasps/Mug_...h5 \\
         --mesh-root ../shared/data/acronym --workers 2 --out runs/sim/mug.json
     python -m vsigd simulate --mesh obj.obj --scale 0.01 --grasps grasps.npy --out sim.json
-    python -m vsigd simulate ... --protocol lift     # SE(3)-DiF's lift test, not the shake
+    python -m vsigd simulate ... sim.protocol=lift   # SE(3)-DiF's lift test, not the shake
+    python -m vsigd simulate ... sim.finger_force_per_kg=200 --print_config
 
 ``--grasps`` takes an ACRONYM .h5 (``grasps/transforms``; the mesh, scale, mass and friction
 default to the file's own ``object/*`` entries, the mesh resolved against ``--mesh-root``), a
 .npy (N, 4, 4) array or a .npz holding ``grasps`` (and optionally ``labels``). Where the file
 carries FleX labels the agreement with them is printed and saved too. The JSON (written
-atomically) holds the summary, the per-grasp verdicts and the config used.
+atomically) holds the summary, the per-grasp verdicts and the simulator's settings used; the
+resolved command line goes beside it (``<out>.config.yaml``, which ``--config`` takes).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from vsigd.sim import GraspSimulator, SimConfig
+from vsigd import command_line as cl
+from vsigd.sim import GraspSimulator
 from vsigd.sim.agreement import agreement, format_agreement
-from vsigd.sim.config import PROTOCOLS
 from vsigd.sim.inputs import load_mesh, read_grasps
 from vsigd.utils.files import write_json_atomic
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd simulate",
-                                description="Simulated grasp test (pybullet, ACRONYM protocol).")
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd simulate", __doc__)
     p.add_argument("--grasps", required=True, help="ACRONYM .h5, .npy (N, 4, 4) or .npz")
-    p.add_argument("--mesh", help="object mesh (default for an .h5: its object/file)")
+    p.add_argument("--mesh", default=None, help="object mesh (default for an .h5: its object/file)")
     p.add_argument("--mesh-root", default=".", help="folder that ACRONYM's object/file is "
                    "relative to (default: the current folder)")
-    p.add_argument("--scale", type=float, help="mesh units -> metres (default for an .h5: its "
-                   "object/scale, else 1)")
-    p.add_argument("--mass", type=float, help="kg (default: the file's, else volume x density)")
-    p.add_argument("--friction", type=float, help="(default: the file's, else the config's)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--limit", type=int, help="simulate only N grasps")
-    p.add_argument("--sample-seed", type=int, help="with --limit: a seeded random subset "
-                   "instead of the first N")
-    p.add_argument("--protocol", choices=PROTOCOLS,
-                   help="the test after closing: shake (ACRONYM's FleX test, the default) or "
-                   "lift (SE(3)-DiF's Isaac Gym test); the same as --set protocol=...")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a SimConfig setting (repeatable), e.g. "
-                   "--set finger_force_per_kg=200")
-    p.add_argument("--print-config", action="store_true", help="print the resolved config")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="JSON file for the results")
+    p.add_argument("--limit", type=int | None, default=None, help="simulate only N grasps")
+    cl.add_run_options(p, seed=False)
+    more = p.add_argument_group("the object and the draw")
+    more.add_argument("--scale", type=float | None, default=None,
+                      help="mesh units -> metres (default for an .h5: its object/scale, else 1)")
+    cl.add_object_physics(more, "the grasp file's, else the simulator's")
+    more.add_argument("--sample-seed", type=int | None, default=None,
+                      help="with --limit: a seeded random subset instead of the first N")
+    cl.add_sim_settings(p)
     return p
-
-
-def parse_overrides(items: list[str]) -> dict:
-    import yaml
-
-    overrides = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
-        overrides[key.strip()] = yaml.safe_load(value)
-    return overrides
 
 
 def select(n: int, limit: int | None, seed: int | None) -> np.ndarray:
@@ -81,22 +62,8 @@ def _finite_or_none(values: np.ndarray) -> list:
     return [float(v) if np.isfinite(v) else None for v in values]
 
 
-def sim_config(settings: list[str], protocol: str | None) -> SimConfig:
-    """The SimConfig of ``--set name=value`` items and ``--protocol`` (which must agree)."""
-    overrides = parse_overrides(settings)
-    if protocol is not None:
-        if overrides.get("protocol", protocol) != protocol:
-            raise ValueError(f"--protocol {protocol} contradicts --set "
-                             f"protocol={overrides['protocol']}")
-        overrides["protocol"] = protocol
-    return SimConfig.from_any(overrides)
-
-
 def run(args) -> int:
-    config = sim_config(args.set, args.protocol)
-    if args.print_config:
-        for key, value in config.to_dict().items():
-            print(f"{key}: {value}")
+    config = cl.sim_config(args)
     grasp_file = read_grasps(args.grasps)
     if args.mesh:
         mesh_path = Path(args.mesh)
@@ -112,7 +79,7 @@ def run(args) -> int:
 
     result = GraspSimulator(config).evaluate(mesh, grasp_file.transforms[index], mass=mass,
                                              friction=friction, workers=args.workers,
-                                             progress=not args.no_progress)
+                                             progress=args.progress)
     summary = result.to_dict()
     print(f"{mesh_path.name} ({config.protocol}): {len(index)} grasps, success rate "
           f"{result.success_rate:.3f} "
@@ -137,9 +104,12 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
     try:
-        return run(args)
+        args = parser.parse(argv)
+        code = run(args)
+        cl.save_config(parser, args, Path(args.out).with_suffix(".config.yaml"))
+        return code
     except (ValueError, FileNotFoundError, TypeError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -240,7 +240,7 @@ def noisy_view(points_obj, T_obj_cam, K, shape: tuple[int, int],
 def dataset_view_camera(root, manifest: dict | None = None) -> tuple[np.ndarray, tuple[int, int]]:
     """(K, (H, W)) of the cameras that rendered a dataset's views, from the build config in
     its manifest (or config.yaml): ``views.width``, ``views.height``, ``views.fov_deg``."""
-    from data_prep.manifest import CONFIG, load_manifest
+    from vsigd.data.manifest import CONFIG, load_manifest
 
     manifest = manifest if manifest is not None else load_manifest(root)
     config = manifest.get("config")

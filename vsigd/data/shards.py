@@ -12,8 +12,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-# The manifest reader lives with the writer (data_prep.manifest): one schema check for both.
-from data_prep.manifest import load_manifest, object_ids
+# the dataset contract (vsigd.data.manifest, vsigd.data.schema), shared with data_prep
+from vsigd.data.manifest import load_manifest, object_ids
 
 __all__ = ["ShardReader", "load_manifest", "read_normalization", "split_objects"]
 SPLITS = ("train", "val", "test")

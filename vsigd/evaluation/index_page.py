@@ -75,7 +75,7 @@ def write_object_pages(out_dir, panels: dict) -> list[dict]:
                                reason=panel.get("reason"), mesh=panel.get("mesh"),
                                title=f"{object_id} - {method} - {setting}")
             href = f"objects/{slug(object_id)}_{slug(method)}_{slug(setting)}.html"
-            write_grasp_page(Path(out_dir) / href, scene)
+            write_grasp_page(Path(out_dir) / href, scene, shared_script=True)
             pages.append({"object_id": object_id, "method": method, "setting": setting,
                           "sr": float(success.mean()) if len(success) else float("nan"),
                           "grasps": len(scene.grasps), "href": href})

@@ -1,4 +1,5 @@
-"""The grasp sources an evaluation compares, each turning an object's cloud into grasps.
+"""The grasp sources an evaluation compares, each turning an object's cloud into grasps
+(``grasps_for``).
 
 - ``ModelMethod``: a trained GraspEBM (ours, or the VNN / SE(3)-DiF-style baseline), optionally
   with GrOpt (a trained GripperSDF).
@@ -30,20 +31,20 @@ class Generated:
 class ModelMethod:
     uses_cloud = True
 
-    def __init__(self, name: str, generator, gropt: bool = False, seed: int = 0,
-                 critic_guidance: float = 0.0, full_check: bool = False):
-        """``generator``: a vsigd.grasping.GraspGenerator (with a gripper SDF for GrOpt; with
-        a critic, ``critic_guidance`` weighs its cost in the noise-free steps);
-        ``full_check``: the selection checks the object's full cloud."""
-        self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
-        self.critic_guidance, self.full_check = critic_guidance, full_check
+    def __init__(self, name: str, generator, settings=None, seed: int = 0,
+                 full_check: bool = False):
+        """``generator``: a vsigd.grasping.GraspGenerator (with a gripper SDF for GrOpt, a
+        critic for ranking); ``settings``: how this method draws (GraspSettings; default the
+        generator's); ``full_check``: the selection checks the object's full cloud."""
+        self.name, self.generator, self.seed, self.full_check = name, generator, seed, full_check
+        self.settings = settings or generator.settings
 
-    def generate(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
+    def grasps_for(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
         """``viewpoint``: the camera centre when ``cloud`` is a single view (its far side is
         then mirrored for the selection)."""
         start = time.perf_counter()
         grasps, _ = self.generator.generate(
-            cloud, num, gropt=self.gropt, seed=self.seed, critic_guidance=self.critic_guidance,
+            cloud, num, self.settings, seed=self.seed,
             collision_points=obj.cloud() if self.full_check else None, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
@@ -51,17 +52,18 @@ class ModelMethod:
 class OracleMethod:
     uses_cloud = True
 
-    def __init__(self, generator, gropt: bool = False, seed: int = 0, name: str = "oracle"):
-        """``generator``: the GraspGenerator whose sampler, selection and GrOpt settings (and
-        gripper SDF) the oracle borrows; its network is not used."""
-        self.name, self.generator, self.gropt, self.seed = name, generator, gropt, seed
+    def __init__(self, generator, settings=None, seed: int = 0, name: str = "oracle"):
+        """``generator``: the GraspGenerator whose settings (and gripper SDF) the oracle
+        borrows; its network is not used, nor its critic."""
+        self.name, self.generator, self.seed = name, generator, seed
+        self.settings = (settings or generator.settings).override({"use_critic": False})
 
-    def generate(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
+    def grasps_for(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
         from vsigd.sampling.oracle import OracleEnergy
 
         start = time.perf_counter()
         oracle = OracleEnergy([obj.successful_grasps], self.generator.task.translation_scale)
-        grasps, _ = self.generator.generate(cloud, num, gropt=self.gropt, seed=self.seed,
+        grasps, _ = self.generator.generate(cloud, num, self.settings, seed=self.seed,
                                             energy_model=oracle, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
@@ -75,7 +77,7 @@ class ReferenceMethod:
     def __init__(self, seed: int = 0):
         self.seed = seed
 
-    def generate(self, obj, cloud, num: int, viewpoint=None) -> Generated:
+    def grasps_for(self, obj, cloud, num: int, viewpoint=None) -> Generated:
         start = time.perf_counter()
         ref = obj.successful_grasps
         rng = np.random.default_rng(self.seed)
@@ -89,4 +91,4 @@ class MethodSet:
 
     methods: list = field(default_factory=list)
     missing: dict = field(default_factory=dict)  # name -> why it is not in this report
-    sampling: dict = field(default_factory=dict)  # the network's sampler, selection and GrOpt
+    sampling: dict = field(default_factory=dict)  # the network's GraspSettings, as a dict

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from data_prep.seeding import rng_for
 from vsigd.data.depth_noise import DepthNoise, dataset_view_camera, noisy_view
 from vsigd.data.objects import read_object
+from vsigd.data.seeding import rng_for
 from vsigd.data.shards import ShardReader, load_manifest, split_objects
 from vsigd.metrics.emd import emd_episodes
 from vsigd.metrics.grasp_distance import nearest_errors
@@ -99,7 +99,7 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
                 cloud = setting.cloud(obj, camera, seed) if method.uses_cloud else None
                 clouds.append(cloud)
                 viewpoint = setting.viewpoint(obj) if far_side else None
-                jobs.append((method, setting, method.generate(obj, cloud, num_grasps,
+                jobs.append((method, setting, method.grasps_for(obj, cloud, num_grasps,
                                                               viewpoint)))
         counts = [len(gen.grasps) for _, _, gen in jobs]
         if sum(counts):

@@ -4,7 +4,7 @@
     Langevin (+ GrOpt in the noise-free steps) -> selection by the observed cloud (+ critic)
     -> grasps T_obj_grasp in each cloud's own frame, best first
 
-One function, ``sample_grasps``, serves the training task's hook, the Python API, the
+One function, ``sample_grasps``, serves the Python API (vsigd.grasping.GraspGenerator), the
 validation callback and ``evaluate`` (the network and the oracle alike), so a test of the
 sampler tests the thing that runs. An energy model is anything with
 ``condition(clouds, norms, rng, device) -> energy_fn(T_ctr_grasp, sigma)``
@@ -19,45 +19,58 @@ import torch
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import SelectionConfig, far_side, feasible, ranked_order, ranking_key
+from vsigd.sampling.selection import far_side, feasible, ranked_order, ranking_key
+from vsigd.sampling.settings import GraspRequest
 
 # each refill round's seed is the last one's plus this: its prior draw and Langevin noise are new
 _REFILL_SEED_STEP = 7919
 
 
 @torch.no_grad()
-def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: LangevinConfig,
-                  translation_scale: float, gripper_sdf=None, gropt: GrOptConfig | None = None,
-                  selection: SelectionConfig | None = None, critic=None, seed: int = 0,
-                  device="cpu", progress: bool = False,
-                  critic_guidance: float = 0.0,
-                  initial: np.ndarray | None = None,
-                  collision_clouds: list[np.ndarray] | None = None,
-                  viewpoints: list[np.ndarray | None] | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """``num`` grasps for each of B clouds ((P_b, 3) metres, any frame).
+def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
+                  gripper_sdf=None, critic=None, device="cpu") -> tuple[np.ndarray, np.ndarray]:
+    """``request.num`` grasps for each of the request's B clouds ((P_b, 3) metres, any frame),
+    drawn as ``request.settings`` say (vsigd.sampling.settings.GraspSettings).
 
-    ``gripper_sdf`` (a GripperSDFNet) switches GrOpt on in the noise-free steps;
-    ``selection`` samples ``oversample`` x more and keeps what the cloud does not rule out
-    (an object short of feasible candidates draws more, up to ``max_oversample`` x, unless
-    ``initial`` is given); ``critic`` (vsigd.tasks.grasp_critic) ranks the candidates by its
-    predicted success, and with ``critic_guidance`` > 0 its -log P(success), times that
-    weight, joins the cost the noise-free steps descend (beside GrOpt's). ``initial``
-    (B, M, 4, 4) T_obj_grasp starts the sampler from given grasps instead of the prior (with
-    ``steps_per_level=0``: a refinement). ``collision_clouds`` (B clouds, each cloud's frame)
-    are what the selection checks instead of ``clouds``: points seen beyond those the model is
-    given (a scene cloud from more cameras, the object's other side), which veto the grasps
-    that would start in them. ``viewpoints`` (B camera centres, each cloud's frame, None for
-    a cloud that is not a single view) add the selection's mirror check of the side each view
-    missed (vsigd.sampling.selection), and with GrOpt's ``far_side`` its costs see the mirrored
-    points too; collision clouds, which see more, replace the guess. A view draws
-    ``selection.view_oversample`` candidates per grasp (SelectionConfig.for_views).
+    ``settings.gropt.enabled`` refines the noise-free steps with GrOpt (``gripper_sdf``, a
+    GripperSDFNet, is then required); ``settings.selection`` samples ``oversample`` x more and
+    keeps what the cloud does not rule out (an object short of feasible candidates draws more,
+    up to ``max_oversample`` x, unless ``request.initial`` is given); ``critic``
+    (vsigd.tasks.grasp_critic), with ``settings.use_critic``, ranks the candidates by its
+    predicted success, and with ``settings.critic_guidance`` > 0 its -log P(success), times
+    that weight, joins the cost the noise-free steps descend (beside GrOpt's).
+    ``request.initial`` (B, M, 4, 4) T_obj_grasp starts the sampler from given grasps instead
+    of the prior (with ``steps_per_level=0``: a refinement). ``request.collision_clouds`` (B
+    clouds, each cloud's frame) are what the selection checks instead of the clouds: points
+    seen beyond those the model is given (a scene cloud from more cameras, the object's other
+    side), which veto the grasps that would start in them. ``request.viewpoints`` (B camera
+    centres, each cloud's frame, None for a cloud that is not a single view) add the
+    selection's mirror check of the side each view missed (vsigd.sampling.selection), and with
+    GrOpt's ``far_side`` its costs see the mirrored points too; collision clouds, which see
+    more, replace the guess. A view draws ``selection.view_oversample`` candidates per grasp
+    (SelectionConfig.for_views).
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
     within the energy's best ``selection.critic_gate``).
     """
-    selection = selection or SelectionConfig()
+    settings = request.settings
+    if settings.gropt.enabled and gripper_sdf is None:
+        raise ValueError("gropt: GrOpt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
+                         "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
+    return _sample(energy_model, request.clouds, request.num, settings.sampler,
+                   translation_scale, gripper_sdf if settings.gropt.enabled else None,
+                   settings.gropt, settings.selection,
+                   critic if settings.use_critic else None, request.seed, device,
+                   request.progress, settings.critic_guidance if settings.use_critic else 0.0,
+                   request.initial, request.collision_clouds, request.viewpoints)
+
+
+def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, gropt,
+            selection, critic, seed, device, progress, critic_guidance, initial,
+            collision_clouds, viewpoints):
+    """sample_grasps with the request and settings unpacked (a GrOpt ``gripper_sdf`` only where
+    it refines, a ``critic`` only where it ranks)."""
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
     if collision_clouds is None:
         checked = clouds
@@ -79,11 +92,9 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     views = [v is not None for v in viewpoints]
     if initial is None and any(views) and selection.for_views() != selection:
         if not all(views):  # the views draw more candidates than the other clouds: apart
-            kwargs = dict(sampler=sampler, translation_scale=translation_scale,
-                          gripper_sdf=gripper_sdf, gropt=gropt, selection=selection,
-                          critic=critic, seed=seed, device=device, progress=progress,
-                          critic_guidance=critic_guidance)
-            return _views_apart(energy_model, clouds, num, viewpoints, kwargs)
+            args = (sampler, translation_scale, gripper_sdf, gropt, selection, critic, seed,
+                    device, progress, critic_guidance)
+            return _views_apart(energy_model, clouds, num, viewpoints, args)
         selection = selection.for_views()
 
     # each view's far side, once: the selection checks it, GrOpt's costs may see it
@@ -142,16 +153,16 @@ def sample_grasps(energy_model, clouds: list[np.ndarray], num: int, sampler: Lan
     return np.stack(grasps), np.stack(scores)
 
 
-def _views_apart(energy_model, clouds, num, viewpoints, kwargs):
-    """sample_grasps for a batch of single views and other clouds: each group in one call,
-    the results in the clouds' order."""
+def _views_apart(energy_model, clouds, num, viewpoints, args):
+    """_sample for a batch of single views and other clouds: each group in one call, the
+    results in the clouds' order."""
     grasps = np.empty((len(clouds), num, 4, 4))
     scores = np.empty((len(clouds), num))
     for is_view in (False, True):
         group = [b for b, v in enumerate(viewpoints) if (v is not None) == is_view]
-        grasps[group], scores[group] = sample_grasps(
-            energy_model, [clouds[b] for b in group], num,
-            viewpoints=[viewpoints[b] for b in group], **kwargs)
+        grasps[group], scores[group] = _sample(
+            energy_model, [clouds[b] for b in group], num, *args, None, None,
+            [viewpoints[b] for b in group])
     return grasps, scores
 
 

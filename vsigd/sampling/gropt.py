@@ -40,6 +40,8 @@ from vsigd.geometry import gripper
 
 @dataclass
 class GrOptConfig:
+    # whether GrOpt refines the noise-free steps; the rest are its settings when it does
+    enabled: bool = False
     beta: float = 10.0  # paper
     gamma_collision: float = 200.0  # paper
     gamma_pinch: float = 200.0  # paper
@@ -48,9 +50,9 @@ class GrOptConfig:
     # query (a bound on the work for a grasp deep in the object)
     near_margin: float = 0.01  # m the closing region is grown by for the pinch box
     # with a viewpoint (a single view): the costs also see the view's mirrored far side
-    # (vsigd.geometry.mirror_completion, at the selection's mirror_quantile). On the ACRONYM
-    # validation views ours + GrOpt 0.657 -> 0.683, + critic 0.683 either way (docs/journal,
-    # "The far side of a single view")
+    # (vsigd.geometry.mirror_completion, at the selection's mirror_quantile): more of the
+    # grasps GrOpt refines on the ACRONYM validation views hold (docs/journal, "The far side
+    # of a single view")
     far_side: bool = True
 
     def __post_init__(self):

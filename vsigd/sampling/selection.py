@@ -42,10 +42,15 @@ FAR_SIDES = ("mirror", "decoded")
 
 @dataclass(frozen=True)
 class SelectionConfig:
-    oversample: int = 1  # candidates sampled per grasp returned (1: no selection)
+    # candidates sampled per grasp returned (1: no selection). 4 rather than 2, chosen on the
+    # ACRONYM validation split: more hold, for twice the sampling time of 2 (docs/journal,
+    # "Oversampling"; docs/benchmarks.md, "Grasp sampling")
+    oversample: int = 4
     max_points_in_hand: int = 0  # cloud points tolerated inside the open hand
     min_points_between: int = 1  # cloud points needed between the fingers
-    max_oversample: int | None = None  # refill up to this many per grasp (None: no refill)
+    # refill: an object with fewer feasible candidates than grasps asked for samples more, up
+    # to this many per grasp (None: no refill); twice the time, on such objects only
+    max_oversample: int | None = 8
     # with a critic: the fraction of the candidates, best by energy, that it orders (1: all).
     # The better half, chosen on the ACRONYM validation split (docs/journal, "The critic
     # within the energy's better half")
@@ -65,8 +70,8 @@ class SelectionConfig:
     # candidates per grasp for a single view (a cloud given with its viewpoint; None: as
     # ``oversample``): the mirror check rejects more of a view's candidates than the cloud
     # check does of a whole cloud's, so a view draws more. 8, chosen on the ACRONYM
-    # validation split's views: SR 0.760 -> 0.803, with GrOpt 0.784 -> 0.823, twice the time
-    # (docs/journal, "More candidates for a single view")
+    # validation split's views: more hold, for twice the time (docs/journal, "More candidates
+    # for a single view")
     view_oversample: int | None = 8
 
     def __post_init__(self):

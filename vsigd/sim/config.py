@@ -3,7 +3,7 @@
 The defaults are the ones validated against ACRONYM's FleX labels (the lift protocol's are
 not; no labels of its kind are at hand); docs/simulator.md ("What was tried") holds the
 experiments behind every "measured" below, measured on earlier code; one setting is
-re-measured today with ``python -m vsigd simulate --grasps ... --set name=value``.
+re-measured today with ``python -m vsigd simulate --grasps ... sim.NAME=VALUE``.
 ``SimConfig.from_any`` accepts ``None`` (the defaults), a SimConfig or a dict of overrides, and
 names any key it does not know.
 """
@@ -52,7 +52,7 @@ class SimConfig:
     # per core: so it is the heavier objects' step only (heavy_time_step, below)
     time_step: float = 1.0 / 120.0
     # objects of heavy_mass (kg) or more simulate at heavy_time_step instead, with the solver's
-    # iterations scaled alike (SimConfig.for_mass; --set heavy_mass=.inf, YAML's infinity:
+    # iterations scaled alike (SimConfig.for_mass; sim.heavy_mass=.inf, YAML's infinity:
     # none do). Chosen on the training files (docs/simulator.md, "A finer step for heavier
     # objects"): 1/240 s gains agreement on the objects of 10 g and more and keeps more FleX
     # failures below; from 20 g the training files reach 0.830 (0.814 at 1/120 s, 0.829 with

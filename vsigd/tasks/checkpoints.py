@@ -29,14 +29,16 @@ def _read(path) -> dict:
     return ckpt if isinstance(ckpt, dict) else {}
 
 
-def read_checkpoint_stage(path) -> dict:
-    """The ``vsigd`` metadata of a checkpoint file, or a ValueError naming the file."""
-    path = Path(path)
-    ckpt = _read(path)
+def _metadata(ckpt: dict, path) -> dict:
     meta = ckpt.get("vsigd")
     if not meta:
         raise ValueError(f"checkpoint {path} was not written by vsigd (no 'vsigd' metadata)")
     return meta
+
+
+def read_checkpoint_stage(path) -> dict:
+    """The ``vsigd`` metadata of a checkpoint file, or a ValueError naming the file."""
+    return _metadata(_read(path), path)
 
 
 def training_rotation(path) -> str | None:
@@ -55,7 +57,8 @@ def load_task(path, stage: str, map_location="cpu"):
     """Load a trained task of ``stage`` (e.g. "shape_vae") from ``path``, in eval mode."""
     if stage not in STAGE_TASKS:
         raise ValueError(f"unknown stage {stage!r}; stages: {', '.join(STAGE_TASKS)}")
-    meta = read_checkpoint_stage(path)
+    ckpt = _read(path)
+    meta = _metadata(ckpt, path)
     if meta.get("stage") != stage:
         raise ValueError(f"checkpoint {path} is a {meta.get('stage')!r} checkpoint, but a "
                          f"{stage!r} checkpoint is needed here")
@@ -65,5 +68,7 @@ def load_task(path, stage: str, map_location="cpu"):
                          "retrain, or use the vsigd version that wrote it")
     module, name = STAGE_TASKS[stage].split(":")
     task_cls = getattr(importlib.import_module(module), name)
-    task = task_cls.load_from_checkpoint(str(path), map_location=map_location)
+    fixes = getattr(importlib.import_module(module), "stored_setting_fixes", lambda hp: {})
+    task = task_cls.load_from_checkpoint(str(path), map_location=map_location,
+                                         **fixes(ckpt.get("hyper_parameters") or {}))
     return task.eval()

@@ -15,7 +15,6 @@ The checkpoint carries the shape model itself, so inference needs only this one 
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
@@ -24,11 +23,21 @@ from vsigd.diffusion.lie import TRANSLATION_SCALE
 from vsigd.diffusion.schedule import SIGMA_MAX, SIGMA_MIN, NoiseSchedule
 from vsigd.nets.conditioned_energy import ConditionedEnergy
 from vsigd.nets.grasp_energy import GraspEnergyNet
-from vsigd.sampling.grasp_sampler import sample_grasps
 from vsigd.sampling.gropt import GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig
 from vsigd.sampling.selection import SelectionConfig
+from vsigd.sampling.settings import GraspSettings
 from vsigd.tasks.shape_conditioning import ShapeConditionedTask, resolve_shape_model
+
+# A checkpoint that stored no selection was trained from a config without one before Dec 24,
+# when SelectionConfig's defaults were no selection (one candidate per grasp, no refill); it
+# keeps sampling as it did (vsigd.tasks.checkpoints.load_task).
+LEGACY_SELECTION = SelectionConfig(oversample=1, max_oversample=None)
+
+
+def stored_setting_fixes(hparams: dict) -> dict:
+    """Init arguments that keep an older checkpoint's sampling as it was trained."""
+    return {"selection": LEGACY_SELECTION} if hparams.get("selection", ...) is None else {}
 
 
 class GraspEBMTask(ShapeConditionedTask):
@@ -64,6 +73,11 @@ class GraspEBMTask(ShapeConditionedTask):
         super().__init__(lr, weight_decay, lr_schedule, warmup_steps)
         if weighting not in WEIGHTINGS:
             raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+        # the sampling settings resolved before they are saved: a checkpoint keeps the ones it
+        # was trained with, whatever the dataclasses' defaults become
+        sampler = sampler or LangevinConfig()
+        gropt = gropt or GrOptConfig()
+        selection = selection or SelectionConfig()
         self.save_hyperparameters()
         shape_net, shape_config = resolve_shape_model(shape_config, shape_ckpt, "GraspEBMTask")
         self.shape_config = shape_config
@@ -83,9 +97,7 @@ class GraspEBMTask(ShapeConditionedTask):
             self.ema.requires_grad_(False)  # averaged, never optimised
         self.translation_scale = translation_scale
         self.weighting = weighting
-        self.sampler = sampler or LangevinConfig()
-        self.gropt = gropt or GrOptConfig()
-        self.selection = selection or SelectionConfig()
+        self.sampler, self.gropt, self.selection = sampler, gropt, selection
 
     def train(self, mode: bool = True):
         super().train(mode)
@@ -152,37 +164,10 @@ class GraspEBMTask(ShapeConditionedTask):
     def test_step(self, batch, batch_idx):
         self._evaluate(batch, batch_idx, "test")
 
-    # --- sampling (the hook for validation callbacks, the API and the CLI) ---------------------
+    # --- sampling: vsigd.grasping.GraspGenerator draws grasps with this model ------------------
 
-    @torch.no_grad()
-    def sample_grasps(self, clouds: list[np.ndarray], num: int, gripper_sdf=None,
-                      sampler: LangevinConfig | None = None, gropt: GrOptConfig | None = None,
-                      selection: SelectionConfig | None = None, critic=None, seed: int = 0,
-                      progress: bool = False, energy_model=None,
-                      critic_guidance: float = 0.0,
-                      collision_clouds: list[np.ndarray] | None = None,
-                      viewpoints: list[np.ndarray | None] | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """Sample ``num`` grasps for each of B objects' clouds ((P_b, 3) metres, any frame),
-        with the EMA weights when kept, through vsigd.sampling.grasp_sampler.
-
-        ``gripper_sdf`` (e.g. a trained GripperSDFNet) switches GrOpt on in the noise-free
-        steps; ``selection`` samples more and keeps the ones the cloud does not rule out;
-        ``critic`` ranks them (and guides the noise-free steps with ``critic_guidance`` > 0);
-        ``energy_model`` replaces this task's energy (the oracle); ``collision_clouds``: what
-        the selection checks instead of the clouds; ``viewpoints``: the camera centres of
-        single-view clouds, for the mirror check of their far side (vsigd.sampling.grasp_sampler).
-        Returns (T_obj_grasp (B, num, 4, 4) in each cloud's frame,
-        scores (B, num)), each object's grasps best first (feasible ones first).
-        """
-        was_training = self.training
-        self.eval()
-        try:
-            energy_model = energy_model or self.conditioned_energy(averaged=True)
-            return sample_grasps(energy_model, clouds, num,
-                                 sampler or self.sampler, self.translation_scale, gripper_sdf,
-                                 gropt or self.gropt, selection or self.selection, critic,
-                                 seed, self.device, progress, critic_guidance,
-                                 collision_clouds=collision_clouds, viewpoints=viewpoints)
-        finally:
-            self.train(was_training)
+    @property
+    def settings(self) -> GraspSettings:
+        """How grasps are drawn with this model by default: the sampler, selection and GrOpt
+        settings of its training config (vsigd.grasping.GraspGenerator samples with them)."""
+        return GraspSettings(sampler=self.sampler, selection=self.selection, gropt=self.gropt)

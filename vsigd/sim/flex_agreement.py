@@ -1,10 +1,10 @@
 """Agreement of the grasp simulator with ACRONYM's FleX labels on every object of a built dataset.
 
-    .venv/bin/python benchmarks/flex_agreement.py --data data/acronym_subset --workers 2 \\
+    python -m vsigd.sim.flex_agreement --data data/acronym_subset --workers 2 \\
         --out reports/flex_agreement
     # a subset, another protocol, an override:
-    .venv/bin/python benchmarks/flex_agreement.py --data data/acronym_subset --splits val \\
-        --limit 3 --protocol lift --set finger_force_per_kg=200 --out reports/flex_lift
+    python -m vsigd.sim.flex_agreement --data data/acronym_subset --splits val \\
+        --limit 3 sim.protocol=lift sim.finger_force_per_kg=200 --out reports/flex_lift
 
 Per grasp file of the dataset (a ``data_prep`` build of ACRONYM: its manifest's objects, one per
 grasp file), ``--grasps-per-file`` grasps are drawn, half FleX successes and half failures
@@ -37,7 +37,6 @@ after the other filters, sorted by id) select a subset.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -49,15 +48,10 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(REPO))
-
-from vsigd.sim import GraspSimulator, SimConfig  # noqa: E402
-from vsigd.sim.agreement import agreement  # noqa: E402
-from vsigd.sim.config import PROTOCOLS  # noqa: E402
-from vsigd.sim.simulator import PROTOCOL_REASONS  # noqa: E402
-from vsigd.utils.files import atomic_path, write_json_atomic, write_text_atomic  # noqa: E402
+from vsigd.sim import GraspSimulator, SimConfig
+from vsigd.sim.agreement import agreement
+from vsigd.sim.simulator import PROTOCOL_REASONS
+from vsigd.utils.files import atomic_path, write_json_atomic, write_text_atomic
 
 JOURNAL = "per_object.jsonl"
 SETTINGS = "settings.json"  # what the journal's lines were simulated with
@@ -396,39 +390,36 @@ def print_tables(summary: dict) -> None:
 
 # --- main -------------------------------------------------------------------------------------
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser():
+    from vsigd import command_line as cl
+
+    p = cl.CommandParser("python -m vsigd.sim.flex_agreement", __doc__)
     p.add_argument("--data", required=True, help="a data_prep build of ACRONYM "
                    "(e.g. data/acronym_subset)")
-    p.add_argument("--splits", default="train,val,test", help="comma-separated (default: all)")
-    p.add_argument("--categories", help="comma-separated categories (default: all)")
-    p.add_argument("--objects-file", help="only these ids (one a line: a manifest id or a "
-                   "ShapeNetSem id)")
-    p.add_argument("--limit", type=int, help="only the first N files (sorted by id) after the "
-                   "other filters")
-    p.add_argument("--grasps-per-file", type=int, default=60,
-                   help="grasps drawn per file, half FleX successes and half failures "
-                   "(default 60)")
-    p.add_argument("--workers", type=int, default=1, help="simulator processes (default 1)")
-    p.add_argument("--protocol", choices=PROTOCOLS, help="the same as --set protocol=...")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a SimConfig setting (repeatable)")
-    p.add_argument("--seed", type=int, default=0, help="the draw's seed (default 0)")
-    p.add_argument("--restart", action="store_true", help="discard the journal of an earlier "
-                   "run in --out instead of resuming it")
-    p.add_argument("--no-progress", action="store_true")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--splits", default="train,val,test", help="comma-separated (default: all)")
+    p.add_argument("--categories", default=None,
+                   help="comma-separated categories (default: all)")
+    p.add_argument("--objects-file", default=None, help="only these ids (one a line: a "
+                   "manifest id or a ShapeNetSem id)")
+    p.add_argument("--limit", type=int | None, default=None,
+                   help="only the first N files (sorted by id) after the other filters")
+    p.add_argument("--grasps-per-file", type=int, default=60,
+                   help="grasps drawn per file, half FleX successes and half failures")
+    cl.add_run_options(p)
+    cl.flag(p, "restart", False,
+            "discard the journal of an earlier run in --out instead of resuming it")
+    cl.add_sim_settings(p)
     return p
 
 
 def run(args, argv) -> int:
     from tqdm.auto import tqdm
 
-    from vsigd.commands.simulate import sim_config
+    from vsigd.command_line import given, sim_config
     from vsigd.data.shards import ShardReader, load_manifest
 
-    config = sim_config(args.set, args.protocol)
+    config = sim_config(args)
     if args.grasps_per_file < 1:
         raise ValueError(f"--grasps-per-file: expected a positive number, got "
                          f"{args.grasps_per_file}")
@@ -470,7 +461,7 @@ def run(args, argv) -> int:
     simulator = GraspSimulator(config)
     reader = ShardReader(data)
     done_now = 0
-    bar = tqdm(todo, unit="file", desc="files", disable=args.no_progress, dynamic_ncols=True)
+    bar = tqdm(todo, unit="file", desc="files", disable=not args.progress, dynamic_ncols=True)
     try:
         for oid, shard, split, category in bar:
             record = evaluate_object(reader, oid, shard, split, category, simulator,
@@ -493,9 +484,9 @@ def run(args, argv) -> int:
         "data": str(data), "splits": splits, "categories": categories,
         "objects_file": args.objects_file, "limit": args.limit,
         "grasps_per_file": args.grasps_per_file, "seed": args.seed, "workers": args.workers,
-        "protocol": config.protocol, "overrides": list(args.set or []),
+        "protocol": config.protocol, "overrides": given(args.get("sim")),
         "sim_config": config.to_dict(),
-        "command_line": shlex.join(["python", "benchmarks/flex_agreement.py", *argv]),
+        "command_line": shlex.join(["python", "-m", "vsigd.sim.flex_agreement", *argv]),
         "files": len(objects), "simulated_in_this_run": done_now, "reused": reused,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "python": platform.python_version(),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
@@ -519,8 +510,8 @@ def run(args, argv) -> int:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse(argv)
         return run(args, argv)
     except (ValueError, FileNotFoundError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -1,8 +1,8 @@
 """Where the simulator and FleX disagree: the geometry of each grasp of a flex_agreement run.
 
-    .venv/bin/python benchmarks/flex_agreement.py --data data/acronym_subset --splits train \\
+    python -m vsigd.sim.flex_agreement --data data/acronym_subset --splits train \\
         --grasps-per-file 60 --workers 2 --out reports/sim_an/train_rigid
-    .venv/bin/python benchmarks/flex_disagreement.py reports/sim_an/train_rigid
+    python -m vsigd.sim.flex_disagreement reports/sim_an/train_rigid
 
 For every grasp in the run's journal (``per_object.jsonl``: the drawn indices and the
 simulator's verdicts) it measures, on the exact mesh seen from the grasp frame, what lies in the
@@ -33,17 +33,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(REPO))
-
-from vsigd.geometry import gripper  # noqa: E402
-from vsigd.utils.files import atomic_path  # noqa: E402
+from vsigd.geometry import gripper
+from vsigd.utils.files import atomic_path
 
 SPACING = 0.001  # m between surface samples: finer than a knife blade's thickness
 TOUCH = 0.002  # m: the surface this close to a pad's extreme counts as touched by it
@@ -197,12 +192,12 @@ def plot(path: Path, columns: dict) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run", help="an --out folder of benchmarks/flex_agreement.py")
+    p.add_argument("run", help="an --out folder of vsigd.sim.flex_agreement")
     args = p.parse_args(argv)
     run = Path(args.run)
     if not (run / "per_object.jsonl").exists() or not (run / "settings.json").exists():
         raise SystemExit(f"{run}: no per_object.jsonl and settings.json; run "
-                         f"benchmarks/flex_agreement.py --out {run} first")
+                         f"vsigd.sim.flex_agreement --out {run} first")
     data, records = read_run(run)
     rows = per_grasp_rows(data, records)
     if not rows:

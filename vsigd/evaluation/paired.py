@@ -2,7 +2,7 @@
 each method and cloud setting both hold, the mean over objects of (SR in B - SR in A) and its
 standard error over the objects (the sample standard deviation of the differences / sqrt(n)).
 
-    python benchmarks/paired_sr.py reports/acronym reports/pinch/test_gamma_pinch-50
+    python -m vsigd.evaluation.paired reports/acronym reports/pinch/test_gamma_pinch-50
 
 Pairing by object removes what the objects differ by (a hard mug and an easy bottle), so two
 settings run on the same samples (GrOpt's weights, say: "ours" is then the same grasps in both)

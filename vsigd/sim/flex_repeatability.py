@@ -1,6 +1,6 @@
 """How repeatable ACRONYM's FleX labels are: the labels of near-identical grasps of one object.
 
-    .venv/bin/python benchmarks/flex_repeatability.py --data data/acronym_subset \\
+    python -m vsigd.sim.flex_repeatability --data data/acronym_subset \\
         --out reports/flex_repeatability [--splits train,val,test] [--mm 2 --deg 5]
 
 A simulator that is deterministic in the grasp pose gives two near-identical grasps the same
@@ -14,7 +14,7 @@ is a pair of *twins*. Over the twins it reports
 - ``twin TPR``: P(twin succeeds | grasp succeeds), ``twin TNR``: P(twin fails | grasp fails),
   and their mean, the balanced accuracy of predicting a grasp's FleX label by its twin's.
 
-The twin figures are those of the simulator's agreement study (benchmarks/flex_agreement.py) for
+The twin figures are those of the simulator's agreement study (vsigd.sim.flex_agreement) for
 a "simulator" that is FleX itself run once more on a grasp a millimetre or two away. Where FleX's
 failures are mostly not repeated by their twins (a low twin TNR), no pose-deterministic
 simulator can recover them: the balanced accuracy it can reach is bounded by what the pose
@@ -36,13 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(REPO))
-
-from vsigd.geometry import gripper  # noqa: E402
-from vsigd.metrics.grasp_distance import twins  # noqa: E402
-from vsigd.utils.files import write_json_atomic  # noqa: E402
+from vsigd.geometry import gripper
+from vsigd.metrics.grasp_distance import twins
+from vsigd.utils.files import write_json_atomic
 
 MASS_CLASSES = (("< 10 g", 0.0, 0.01), ("10-100 g", 0.01, 0.1), (">= 100 g", 0.1, np.inf))
 SPLITS = ("train", "val", "test")
@@ -157,7 +153,7 @@ def main(argv=None) -> int:
         "groups": {k: {"files": n, **r} for k, (n, r) in groups.items()},
         "per_file": records,
         "settings": {"data": str(data), "splits": splits, "mm": args.mm, "deg": args.deg,
-                     "command_line": shlex.join(["python", "benchmarks/flex_repeatability.py",
+                     "command_line": shlex.join(["python", "-m", "vsigd.sim.flex_repeatability",
                                                  *argv]),
                      "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
                      "python": platform.python_version()}})

@@ -2,7 +2,7 @@
 
 Reading::
 
-    from data_prep.manifest import load_manifest, object_ids, open_object
+    from vsigd.data.manifest import load_manifest, object_ids, open_object
     manifest = load_manifest("data/synthetic")
     for oid in object_ids(manifest, split="train"):
         with open_object("data/synthetic", oid, manifest) as obj:
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import h5py
 
-from data_prep.shards import SCHEMA_VERSION, sha256
+from vsigd.data.schema import SCHEMA_VERSION, sha256
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
 MANIFEST = "manifest.json"
