@@ -162,7 +162,8 @@ def test_checkpoint_carries_the_shape_model(tiny_grasp_ebm_ckpt, tiny_shape_vae_
         torch.testing.assert_close(a, b, msg=name)
 
 
-def test_the_generator_batches_objects_and_keeps_the_training_mode(tiny_grasp_ebm_ckpt, tiny_dataset):
+def test_the_generator_batches_objects_and_keeps_the_training_mode(tiny_grasp_ebm_ckpt,
+                                                                  tiny_dataset):
     task = load_task(tiny_grasp_ebm_ckpt, "grasp_ebm")
     manifest = load_manifest(tiny_dataset)
     reader = ShardReader(tiny_dataset)

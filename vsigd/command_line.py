@@ -210,7 +210,17 @@ def add_generator_options(parser, gropt_help: str) -> None:
     parser.add_argument("--critic", default=None,
                         help="a GraspCritic checkpoint (stage grasp_critic): its predicted "
                              "success ranks the candidates")
+    add_device(parser)
+
+
+def add_device(parser) -> None:
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
+
+
+def add_pointcloud(parser, required: bool, what: str) -> None:
+    """--pointcloud: a cloud file in metres; ``what``: what the command does with it."""
+    parser.add_argument("--pointcloud", required=required, default=None,
+                        help=f"points in metres: .npy, .npz, .ply, .xyz or .pcd; {what}")
 
 
 def add_sampling_settings(parser) -> None:
@@ -284,11 +294,13 @@ def add_dataset_options(parser, split: str) -> None:
                         help="only the first N objects of the split")
 
 
-def add_run_options(parser, seed: bool = True, workers: bool = True) -> None:
+def add_run_options(parser, seed: bool = True, workers: bool = True,
+                    progress: bool = True) -> None:
     """--seed, --workers, --progress / --no-progress."""
     if seed:
         parser.add_argument("--seed", type=int, default=0, help="the seed of every draw")
     if workers:
         parser.add_argument("--workers", type=int, default=1,
                             help="simulator worker processes")
-    flag(parser, "progress", True, "progress bars on long work")
+    if progress:
+        flag(parser, "progress", True, "progress bars on long work")

@@ -62,9 +62,7 @@ def build_parser() -> cl.CommandParser:
     p = cl.CommandParser("python -m vsigd grasp", __doc__)
     cl.add_generator_options(p, "refine with GrOpt (collision and pinch costs); needs "
                                 "--gripper-sdf")
-    p.add_argument("--pointcloud", default=None,
-                   help="the object's points in metres: .npy, .npz, .ply, .xyz or .pcd (or give "
-                        "--depth)")
+    cl.add_pointcloud(p, required=False, what="the object's points (or give --depth)")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps to sample")
     p.add_argument("--out", required=True, help=".npz file to write")
     p.add_argument("--viewpoint", default=None, metavar="X,Y,Z",

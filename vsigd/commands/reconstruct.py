@@ -6,33 +6,36 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
+
+from vsigd import command_line as cl
 
 # An encoder needs enough points to see a shape: below this the cloud says little about it.
 MIN_POINTS = 32
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd reconstruct", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd reconstruct", __doc__)
     p.add_argument("--ckpt", required=True, help="a ShapeVAE checkpoint (stage shape_vae)")
-    p.add_argument("--pointcloud", required=True,
-                   help="points in metres: .npy, .npz, .ply, .xyz or .pcd")
+    cl.add_pointcloud(p, required=True, what="the object to reconstruct")
     p.add_argument("--out", required=True, help="mesh file to write (.obj, .ply, .stl)")
     p.add_argument("--resolution", type=int, default=128,
-                   help="marching-cubes grid per axis (default 128: ~1/64 of the object's size)")
+                   help="marching-cubes grid per axis (128: ~1/64 of the object's size)")
     p.add_argument("--num-points", type=int, default=None,
                    help="subsample the cloud to this many points (default: use all)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu")
+    cl.add_run_options(p, workers=False, progress=False)
+    cl.add_device(p)
     return p
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse(argv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     from vsigd.data.pointcloud_files import load_point_cloud, validate_point_cloud
     from vsigd.shape.reconstruct import SurfaceExtractionError, reconstruct
     from vsigd.tasks.checkpoints import load_task

@@ -16,6 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from vsigd import command_line as cl
 from vsigd.plots.grasp_files import write_views
 
 
@@ -23,9 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vsigd view", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("grasps", help="a .npz written by python -m vsigd grasp")
-    p.add_argument("--pointcloud", default=None,
-                   help="the cloud the grasps were made for (.npy, .npz, .ply, .xyz, .pcd); "
-                        "default: the file's 'points'")
+    cl.add_pointcloud(p, required=False,
+                      what="the cloud the grasps were made for (default: the file's 'points')")
     p.add_argument("--mesh", default=None, help="the object's mesh, drawn under the grasps")
     p.add_argument("--out", default=None, help="HTML page to write (default: beside the .npz)")
     p.add_argument("--render", default=None, help="also (or only) a PNG of three views")
