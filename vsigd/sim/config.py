@@ -1,9 +1,9 @@
 """Settings of the simulated grasp test, each with the reason for its default.
 
 The defaults are the ones validated against ACRONYM's FleX labels (the lift protocol's are
-not; no labels of its kind are at hand); docs/simulator.md ("What was tried") holds the
-experiments behind every "measured" below, measured on earlier code; one setting is
-re-measured today with ``python -m vsigd simulate --grasps ... sim.NAME=VALUE``.
+not; no labels of its kind are at hand); docs/simulator.md holds the experiments behind each
+reason below, with their figures and commands; one setting is re-measured with
+``python -m vsigd simulate --grasps ... sim.NAME=VALUE``.
 ``SimConfig.from_any`` accepts ``None`` (the defaults), a SimConfig or a dict of overrides, and
 names any key it does not know.
 """
@@ -26,51 +26,53 @@ class SimConfig:
     friction: float = 1.0  # ACRONYM's object friction, when the caller gives none
 
     # --- the object's convex pieces for the dynamics (cached on disk) --------------------------
-    # "shell": surface patches extruded inward (exact outer surface; measured: keeps the mug's
-    # 3 mm wall and the table's legs, in 0.1 s); "coacd": CoACD (measured: fills thin walls,
-    # 15-30 s per object); "hull": one convex hull (convex objects only)
+    # "shell": surface patches extruded inward (the exact outer surface: keeps thin walls and
+    # legs, and fast to build); "coacd": CoACD (fills thin walls, and far slower to build);
+    # "hull": one convex hull (convex objects only). Compared in docs/simulator.md, "Object
+    # collision: a shell of convex prisms"
     collision_shape: str = "shell"
     shell_depth: float = 0.004  # m, deepest extrusion; fingers stop within 0.1 mm of the surface
     shell_thickness_fraction: float = 0.45  # extrusion <= this x the wall under a face, so the
     # two faces of a wall never reach through each other
-    shell_flatness: float = 0.001  # m a piece may bulge past a concave surface; measured: 2 mm
-    # halves nothing in step time and costs the mug 0.02 of balanced accuracy
+    shell_flatness: float = 0.001  # m a piece may bulge past a concave surface; coarser saves
+    # no step time and agrees worse with FleX (docs/simulator.md, "What was tried")
     shell_max_faces: int = 64  # faces per piece, keeps each hull small for the contact tests
-    coacd_threshold: float = 0.05  # CoACD's concavity; measured: 0.1 loses the table's legs
+    coacd_threshold: float = 0.05  # CoACD's concavity; coarser loses the table's legs
     collision_margin: float = 0.0005  # m, Bullet's margin around each convex piece (its 1 mm
     # default makes the hand touch the object 2 mm early)
 
     # --- initial collision, decided on the exact meshes ----------------------------------------
-    surface_sample_spacing: float = 0.0015  # m between the object surface points tested;
-    # measured: finds 99% of the collisions 1 mm sampling finds, in a third of the time
+    surface_sample_spacing: float = 0.0015  # m between the object surface points tested:
+    # finds nearly every collision 1 mm sampling finds, in a fraction of the time
+    # (docs/simulator.md, "What was tried")
     penetration_tolerance: float = 0.0005  # m, deeper than this is a collision
 
     # --- physics ----------------------------------------------------------------------------
-    # s; measured on the subset's training files (docs/simulator.md, Dec 15): 1/240 s agrees
-    # better with FleX (balanced accuracy 0.831 against 0.807, mostly on heavy objects) in
-    # twice the steps, which for every object would take the simulator below its 20 grasps/s
-    # per core: so it is the heavier objects' step only (heavy_time_step, below)
+    # s; 1/240 s agrees better with FleX, mostly on heavy objects, in twice the steps, which
+    # for every object would take the simulator below its 20 grasps/s per core: so it is the
+    # heavier objects' step only (heavy_time_step, below; docs/simulator.md, "Tuning on the
+    # training files")
     time_step: float = 1.0 / 120.0
     # objects of heavy_mass (kg) or more simulate at heavy_time_step instead, with the solver's
     # iterations scaled alike (SimConfig.for_mass; sim.heavy_mass=.inf, YAML's infinity:
     # none do). Chosen on the training files (docs/simulator.md, "A finer step for heavier
     # objects"): 1/240 s gains agreement on the objects of 10 g and more and keeps more FleX
-    # failures below; from 20 g the training files reach 0.830 (0.814 at 1/120 s, 0.829 with
-    # every object at 1/240 s), the held-out files 0.822 (0.807)
+    # failures below; from 20 g the training files agree as well as with every object at
+    # 1/240 s, and the held-out files better than at 1/120 s
     heavy_mass: float = 0.02
     heavy_time_step: float = 1.0 / 240.0
     # Bullet steps within each time step once the hand has closed (pybullet's numSubSteps):
     # the held object's contacts are resolved at time_step / motion_substeps while the hand's
-    # script and the checks still run once per time step. Measured (docs/simulator.md): 2
-    # lifts the training files' agreement from 0.819 to 0.827 (heavy files 0.746 to 0.774)
-    # but not the held-out files' (0.805 either way), at 1.35-1.65 times the time
+    # script and the checks still run once per time step. 2 agrees better on the training
+    # files but not on the held-out ones, at 1.35-1.65 times the time (docs/simulator.md,
+    # "The hand's mass and pre-closed fingers")
     motion_substeps: int = 1
-    solver_iterations: int = 200  # measured: at pybullet's 50, 78% of the mug's closings end
-    # more than 1 mm inside a finger
-    finger_speed: float = 0.05  # m/s per finger while closing; measured: 0.1 agrees no better
+    solver_iterations: int = 200  # at pybullet's 50 most of the mug's closings end more than
+    # 1 mm inside a finger (docs/simulator.md, "What was tried")
+    finger_speed: float = 0.05  # m/s per finger while closing; faster agrees no better
     finger_force_per_kg: float = 300.0  # N per finger per kg of object (3.9 N on the 13 g mug,
-    # 30 N on the 0.1 kg table); measured: FleX's verdicts behave as if the grip scaled with
-    # the mass, a fixed force suits one of the two objects only
+    # 30 N on the 0.1 kg table): FleX's verdicts behave as if the grip scaled with the mass,
+    # a fixed force suits one of the two objects only (docs/simulator.md, "What was tried")
     # the grip's growth with mass: force = finger_force_per_kg * m * (m / force_reference_mass)
     # ** (finger_force_exponent - 1), so 1 is the linear rule above and the reference mass's
     # force is the same at any exponent; 0.03 kg is the middle (log scale) of the 10-100 g
@@ -78,27 +80,26 @@ class SimConfig:
     finger_force_exponent: float = 1.0
     force_reference_mass: float = 0.03  # kg
     finger_friction: float = 0.25  # the pads' friction; Bullet multiplies it with the object's.
-    # measured: at 1.0 wide grasps of the mug hold that FleX drops (balanced accuracy 0.57)
+    # At 1.0 wide grasps of the mug hold that FleX drops (docs/simulator.md, "What was tried")
     torsional_friction: float = 0.002  # m, torque per newton about each contact normal
-    finger_edge_radius: float = 0.003  # m, the fingers' edges rounded by this; measured: FleX
-    # drops cylinders touching the last ~2 mm of a pad, a sharp-edged pad holds them
+    finger_edge_radius: float = 0.003  # m, the fingers' edges rounded by this: FleX drops
+    # cylinders touching the last ~2 mm of a pad, a sharp-edged pad holds them
     finger_mass: float = 0.1  # kg, panda.urdf's finger links
     # m, how deep the closing force would press one contact point into the object: the hand's
     # contacts are springs of stiffness finger_force / contact_depth (in proportion to the grip,
     # so every object is pressed alike, whatever its mass) with damping contact_damping_ratio x
     # critical for the object's mass, a compliant contact in place of Bullet's rigid one (0).
-    # Measured (docs/simulator.md, "Compliant contacts"): 4 mm at damping 0.3 agrees better
-    # with FleX (training files 0.819 -> 0.835, held out 0.803 -> 0.813) but simulates the
-    # example mug and table 22-32% slower (likely the deeper overlaps in Bullet's contact tests; the
-    # held-out files as fast), so rigid stays the default
+    # 4 mm at damping 0.3 agreed better with FleX on the training files, not beyond the noise
+    # held out, and simulates slower (docs/simulator.md, "Compliant contacts"), so rigid stays
+    # the default
     contact_depth: float = 0.0
     contact_damping_ratio: float = 0.3
     # kg, the hand's base. The hand is kinematic only at the resets of each step: within a step
     # it is a dynamic body the contacts push, so a hand as light as the Panda's (0.81 kg) is
     # pushed back by a swung 0.4 kg bottle and lets go of it, and while lifting an object of
-    # mass m creeps at about m / (m + M) x g x time_step per step. Measured on the training
-    # files (docs/simulator.md): 0.81 kg drops 62% of the >= 100 g objects' FleX successes,
-    # 1000 kg 46% (60 grasps a file, the held-out files: 0.791 -> 0.805 balanced accuracy)
+    # mass m creeps at about m / (m + M) x g x time_step per step. A heavy hand keeps more of
+    # the heavy objects' FleX successes, on the training and the held-out files
+    # (docs/simulator.md, "The hand's mass and pre-closed fingers")
     hand_mass: float = 1000.0
     close_time: float = 1.0  # s allowed for closing; 0.8 s covers the full 4 cm stroke
     # m, each finger starts this far from the object's farthest point between the pads (found
@@ -116,11 +117,11 @@ class SimConfig:
     # --- shaking along the approach axis, then rotating about a gripper axis ------------------
     # no gravity, a kinematic hand, a free object: the test of ACRONYM's FleX simulation
     shake_amplitude: float = 0.01  # m
-    shake_frequency: float = 12.0  # Hz (peak acceleration 57 m/s^2); measured: 2 Hz is too
-    # gentle to shake loose what FleX loses (mug balanced accuracy 0.73 at 2 Hz)
+    shake_frequency: float = 12.0  # Hz (peak acceleration 57 m/s^2); 2 Hz is too gentle to
+    # shake loose what FleX loses (docs/simulator.md, "What was tried")
     shake_cycles: int = 2
     rotation_axis: str = "x"  # the closing axis, through the pinch centre
-    rotation_angle: float = 0.4  # rad each way; measured: 0.2 to 0.6 within 0.02 of each other
+    rotation_angle: float = 0.4  # rad each way; 0.2 to 0.6 agree alike (docs/simulator.md)
     rotation_time: float = 0.5  # s for the there-and-back swing
 
     # --- lifting against gravity (protocol "lift"; the closing above is unchanged) -------------
@@ -135,9 +136,9 @@ class SimConfig:
     # Note: SE(3)-DiF's SimpleObject defaults to disable_gravity=True and its grasp test does
     # not override it, so its object is weightless; 0 here reproduces that literally
     lift_finger_force_per_kg: float = 600.0  # N per finger per kg of object at the end of the
-    # ramp: twice the closing force. SE(3)-DiF ramps a fixed 0.6 N up to ~100 N; measured on 8
-    # mug grasps that hold at the closing force: at 100 N the pads push through the 13 g mug's
-    # 3 mm wall and all 8 drop (7 without gravity too), at 4x the closing force 1, at 2x none
+    # ramp: twice the closing force. SE(3)-DiF ramps a fixed 0.6 N up to ~100 N, at which the
+    # pads push through the 13 g mug's 3 mm wall and drop grasps that hold at the closing force;
+    # at 2x none drop (docs/simulator.md, "The lift protocol")
     lift_ramp_time: float = 0.15  # s, the hand held still while the force ramps linearly;
     # this project's choice (SE(3)-DiF: 0.4 s): shorter keeps the lift no longer in simulated
     # time than the shake; contacts in Bullet are rigid, a 0.15 s ramp (18 steps) is gradual
