@@ -239,7 +239,8 @@ def add_sampling_settings(parser) -> None:
     add_overrides(parser, "gropt", GrOptConfig, "GrOpt settings",
                   "the collision and pinch costs (vsigd.sampling.gropt.GrOptConfig), over the "
                   "checkpoint's, e.g. gropt.gamma_pinch=50; --gropt is gropt.enabled=true")
-    parser.add_argument("--critic-guidance", type=float | None, default=None,
+    critic = parser.add_argument_group("critic settings")
+    critic.add_argument("--critic-guidance", type=float | None, default=None,
                         help="with --critic: its -log P(success) x this joins the noise-free "
                              "steps' cost (default: vsigd.sampling.settings.CRITIC_GUIDANCE; "
                              "0: it only ranks)")
