@@ -3,8 +3,8 @@
 # Diffusion-SDF's sizes (GPU): resolution 64, 256 channels; see docs/results.md for the budget.
 # The shape model that decodes surfaces (about half the Chamfer distance on the ACRONYM test
 # split, docs/results.md) is configs/shape_vae_completion.yaml, added on top of this one; it is
-# not the default because the GraspEBM trained on it held fewer grasps on validation
-# (docs/journal, "A shape model that completes").
+# not the default because the GraspEBMs trained on it held fewer grasps on validation
+# (docs/journal, "Grasps on the completing shape model at its KL weight").
 seed_everything: 0
 run_dir: runs/shape_vae
 wandb: true
