@@ -4,9 +4,17 @@
 # the default's Chamfer distance on the ACRONYM splits, from whole clouds, 128 points and
 # single views (docs/results.md, "Shape inference"; how it was chosen: docs/journal, "A shape
 # model that completes" and "The completing shape model's KL weight").
+# It also learns from the shapes-only build (configs/data/shapes.yaml: procedural and
+# pybullet_data objects no split evaluates on, no grasp labels), stretched per axis:
+#   python -m data_prep build --config configs/data/shapes.yaml --out data/shapes --workers 2
 #   python -m vsigd fit --config configs/shape_vae.yaml --config configs/shape_vae_completion.yaml \
 #       run_dir=runs/shape_vae_completion data.init_args.root=data/acronym_subset
+# (without data/shapes: "data.init_args.extra_train_roots=[]")
 run_dir: runs/shape_vae_completion
+trainer:
+  # make acronym's ShapeVAE budget (30 epochs of the ACRONYM subset's 106 training files), in
+  # steps: the extra shapes make epochs longer, not the training
+  max_steps: 1590
 model:
   init_args:
     # a hundredth of the paper's 1e-5: at 1e-5 the decoded surfaces got worse once the KL
@@ -28,6 +36,12 @@ model:
         decoder_layers: 5
 data:
   init_args:
+    # 297 more training shapes at the same steps: closer and more closed surfaces on the
+    # ACRONYM validation split (docs/journal, "More shapes for the completing model")
+    extra_train_roots: [data/shapes]
+    # each training item stretched along each axis by up to 15%, its SDF bounded accordingly
+    # (vsigd.data.shape_data.stretched): proportions the objects do not have
+    stretch: 0.15
     # about the vertical: clouds come z-up at inference, as the grasp model's training clouds
     # do (configs/grasp_ebm.yaml); the planes need not learn orientations no input has
     rotate: z
