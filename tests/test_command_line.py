@@ -166,3 +166,24 @@ def test_no_command_module_imports_another():
         others = {n.split(".")[2] for n in _imports(path)
                   if n.startswith("vsigd.commands.") and len(n.split(".")) > 2}
         assert not (others & commands) - {path.stem}, (path.name, others & commands)
+
+
+STAGE_CONFIGS = [["shape_vae.yaml"], ["shape_vae.yaml", "shape_vae_completion.yaml"],
+                 ["shape_vae.yaml", "shape_vae_completion.yaml", "shape_vae_vnn.yaml"],
+                 ["grasp_ebm.yaml"], ["grasp_ebm_paper.yaml"], ["gripper_sdf.yaml"],
+                 ["grasp_critic.yaml"]]
+
+
+@pytest.mark.parametrize("configs", STAGE_CONFIGS)
+def test_the_stage_configs_resolve(configs, capsys):
+    """Every training config (and the ones meant to be layered) parses: a typo in one fails here,
+    not an hour into a make acronym."""
+    argv = ["fit"] + [a for c in configs for a in ("--config", str(REPO / "configs" / c))]
+    with pytest.raises(SystemExit) as done:
+        cli.main([*argv, "--print_config"])
+    assert done.value.code in (0, None)
+    resolved = yaml.safe_load(capsys.readouterr().out)
+    assert resolved["model"]["class_path"].startswith("vsigd.tasks.")
+    if "shape_vae_completion.yaml" in configs:
+        assert resolved["model"]["init_args"]["beta_kl"] == pytest.approx(1e-7)
+        assert resolved["data"]["init_args"]["extra_train_roots"] == ["data/shapes"]
