@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from vsigd.cli import main
 from vsigd.data.pointcloud_files import load_point_cloud, validate_point_cloud
@@ -165,6 +166,10 @@ def test_evaluate_shapes_compares_models_on_a_split(tiny_shape_vae_ckpt, tiny_da
     assert "CD-L1 mm" in capsys.readouterr().out
     assert (out / "summary.md").read_text().count("| a |") == 3
     assert (out / "reconstructions_a.png").stat().st_size > 0
+    # the resolved command line beside the report, both checkpoints kept by name
+    resolved = yaml.safe_load((out / "config.yaml").read_text())
+    assert resolved["ckpt"] == [f"a={tiny_shape_vae_ckpt}", f"b={tiny_shape_vae_ckpt}"]
+    assert resolved["num_points"] == "512,128" and resolved["view"] == 0
     missing = cli.main(["evaluate-shapes", "--ckpt", str(tmp_path / "none.ckpt"), "--data",
                         str(tiny_dataset), "--out", str(out)])
     assert missing == 1 and "none.ckpt" in capsys.readouterr().err

@@ -96,11 +96,22 @@ class CommandParser(ArgumentParser):
         refuse_old_forms(argv)
         argv = [SHORTHANDS.get(a, a) for a in argv]
         try:
-            return self.parse_args([as_option(a) for a in argv])
+            return self.parse_args(self._as_options(argv))
         except Exception as e:  # jsonargparse's ArgumentError and its kin: a message to print
             if isinstance(e, SystemExit):
                 raise
             raise ValueError(self._with_suggestions(str(e).strip())) from None
+
+    def _as_options(self, argv: list[str]) -> list[str]:
+        """``key=value`` items as ``--key=value``, except where one is the value of the option
+        before it (``--ckpt a=runs/a.ckpt``)."""
+        takes_value = {s for a in self._actions for s in a.option_strings
+                       if a.nargs not in (0, "?")}
+        out = []
+        for i, arg in enumerate(argv):
+            is_value = i > 0 and argv[i - 1] in takes_value
+            out.append(arg if is_value else as_option(arg))
+        return out
 
     def _with_suggestions(self, message: str) -> str:
         """An "unrecognized arguments" message with the nearest known option of each."""

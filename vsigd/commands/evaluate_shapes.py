@@ -19,7 +19,6 @@ true mesh.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -40,25 +39,13 @@ def _named_checkpoint(text: str) -> tuple[str, str]:
     return name, path
 
 
-def _sizes(text: str) -> list[int]:
-    try:
-        sizes = cl.int_list(text)
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
-    if not sizes:
-        raise argparse.ArgumentTypeError(f"--num-points takes sizes like 1024,128, got {text!r}")
-    return sizes
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd evaluate-shapes", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--ckpt", action="append", required=True, type=_named_checkpoint,
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd evaluate-shapes", __doc__)
+    p.add_argument("--ckpt", action="append", type=str, required=True,
                    help="NAME=PATH of a ShapeVAE checkpoint; repeat to compare models")
     cl.add_dataset_options(p, split="test")
-    p.add_argument("--num-points", type=_sizes, default=[1024],
-                   help="the stored fixed subsets the model sees, e.g. 1024,512,256,128 "
-                        "(default 1024)")
+    p.add_argument("--num-points", type=list[int] | str, default=[1024],
+                   help="the stored fixed subsets the model sees, e.g. 1024,512,256,128")
     p.add_argument("--view", type=int, default=None,
                    help="also encode each object's rendered single view V")
     p.add_argument("--resolution", type=int, default=64, help="marching-cubes grid per axis")
@@ -103,7 +90,6 @@ def table(summary: dict) -> str:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
     from tqdm.auto import tqdm
 
     from vsigd.data.objects import read_object
@@ -114,7 +100,14 @@ def main(argv=None) -> int:
     from vsigd.tasks.checkpoints import load_task
     from vsigd.utils.files import write_json_atomic, write_text_atomic
 
+    parser = build_parser()
     try:
+        args = parser.parse(argv)
+        resolved = args.clone()  # as given, for the report's config.yaml
+        args.num_points = cl.int_list(args.num_points)
+        if not args.num_points and args.view is None:
+            raise ValueError("--num-points none and no --view: nothing to evaluate")
+        args.ckpt = [_named_checkpoint(c) for c in args.ckpt]
         models = {name: load_task(path, "shape_vae").net.eval() for name, path in args.ckpt}
         objects = split_objects(load_manifest(args.data), args.split)[: args.limit]
         if not objects:
@@ -156,6 +149,7 @@ def main(argv=None) -> int:
                                  for kind, _ in inputs} for name in models}}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    cl.save_config(parser, resolved, out / cl.CONFIG_NAME)
     write_text_atomic(out / "shapes.csv", rows_to_csv(rows, COLUMNS))
     write_json_atomic(out / "summary.json", summary)
     text = table(summary)
