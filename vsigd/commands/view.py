@@ -12,7 +12,6 @@ views. Grasps are coloured by simulated outcome when the file holds ``success`` 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -20,9 +19,8 @@ from vsigd import command_line as cl
 from vsigd.plots.grasp_files import write_views
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m vsigd view", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd view", __doc__)
     p.add_argument("grasps", help="a .npz written by python -m vsigd grasp")
     cl.add_pointcloud(p, required=False,
                       what="the cloud the grasps were made for (default: the file's 'points')")
@@ -31,12 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", default=None, help="also (or only) a PNG of three views")
     p.add_argument("--top", type=int, default=None,
                    help="show only the first K grasps of the file (its best)")
-    p.add_argument("--open", action="store_true", help="open the page in the web browser")
+    cl.flag(p, "open", False, "open the page in the web browser")
     return p
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse(argv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     html = args.out
     if html is None and args.render is None:
         html = Path(args.grasps).with_suffix(".html")
