@@ -68,7 +68,5 @@ def load_task(path, stage: str, map_location="cpu"):
                          "retrain, or use the vsigd version that wrote it")
     module, name = STAGE_TASKS[stage].split(":")
     task_cls = getattr(importlib.import_module(module), name)
-    fixes = getattr(importlib.import_module(module), "stored_setting_fixes", lambda hp: {})
-    task = task_cls.load_from_checkpoint(str(path), map_location=map_location,
-                                         **fixes(ckpt.get("hyper_parameters") or {}))
+    task = task_cls.load_from_checkpoint(str(path), map_location=map_location)
     return task.eval()

@@ -29,16 +29,6 @@ from vsigd.sampling.selection import SelectionConfig
 from vsigd.sampling.settings import GraspSettings
 from vsigd.tasks.shape_conditioning import ShapeConditionedTask, resolve_shape_model
 
-# A checkpoint that stored no selection was trained from a config without one before Dec 24,
-# when SelectionConfig's defaults were no selection (one candidate per grasp, no refill); it
-# keeps sampling as it did (vsigd.tasks.checkpoints.load_task).
-LEGACY_SELECTION = SelectionConfig(oversample=1, max_oversample=None)
-
-
-def stored_setting_fixes(hparams: dict) -> dict:
-    """Init arguments that keep an older checkpoint's sampling as it was trained."""
-    return {"selection": LEGACY_SELECTION} if hparams.get("selection", ...) is None else {}
-
 
 class GraspEBMTask(ShapeConditionedTask):
     stage = "grasp_ebm"
@@ -73,11 +63,6 @@ class GraspEBMTask(ShapeConditionedTask):
         super().__init__(lr, weight_decay, lr_schedule, warmup_steps)
         if weighting not in WEIGHTINGS:
             raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
-        # the sampling settings resolved before they are saved: a checkpoint keeps the ones it
-        # was trained with, whatever the dataclasses' defaults become
-        sampler = sampler or LangevinConfig()
-        gropt = gropt or GrOptConfig()
-        selection = selection or SelectionConfig()
         self.save_hyperparameters()
         shape_net, shape_config = resolve_shape_model(shape_config, shape_ckpt, "GraspEBMTask")
         self.shape_config = shape_config
@@ -97,7 +82,12 @@ class GraspEBMTask(ShapeConditionedTask):
             self.ema.requires_grad_(False)  # averaged, never optimised
         self.translation_scale = translation_scale
         self.weighting = weighting
-        self.sampler, self.gropt, self.selection = sampler, gropt, selection
+        # a setting the training config leaves out is its dataclass's default (LightningCLI
+        # stores the config as given, so a checkpoint follows the defaults of the code that
+        # loads it; those defaults are documented in docs/grasp_model.md)
+        self.sampler = sampler or LangevinConfig()
+        self.gropt = gropt or GrOptConfig()
+        self.selection = selection or SelectionConfig()
 
     def train(self, mode: bool = True):
         super().train(mode)
