@@ -102,7 +102,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     fars = [far_side(c, v, selection, shape_net, device)
             for c, v in zip(clouds, viewpoints, strict=True)]
     gropt_clouds = clouds
-    if gripper_sdf is not None and (gropt or GrOptConfig()).far_side:
+    if gripper_sdf is not None and gropt.far_side:
         gropt_clouds = [c if f is None else np.concatenate([c, f])
                         for c, f in zip(clouds, fars, strict=True)]
 
@@ -167,7 +167,7 @@ def _views_apart(energy_model, clouds, num, viewpoints, args):
 
 
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
-                translation_scale: float, gripper_sdf, gropt: GrOptConfig | None, critic,
+                translation_scale: float, gripper_sdf, gropt: GrOptConfig, critic,
                 seed: int, device, progress: bool, critic_guidance: float,
                 initial: np.ndarray | None = None, gropt_clouds: list[np.ndarray] | None = None,
                 keep: int | None = None, checks=None):
@@ -195,7 +195,6 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
         critic_cost = critic.cost_fn(clouds, norms, seed)
         costs.append(lambda T: critic_guidance * critic_cost(T))
     if gripper_sdf is not None:
-        gropt = gropt or GrOptConfig()
         points_ctr = np.stack([c[rng.choice(len(c), gropt.num_points, replace=len(c) <
                                             gropt.num_points)] - n.center
                                for c, n in zip(gropt_clouds, norms, strict=True)])
