@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from vsigd import cli
-from vsigd.commands import evaluate, grasp, label_grasps, simulate
+from vsigd.commands import demo, evaluate, grasp, label_grasps, simulate
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,6 +22,7 @@ COMMANDS = {
               ["num_grasps=7", "sampler.prune_sigma=0.16"]),
     "simulate": (simulate, ["--grasps", "g.npy", "--out", "s.json"],
                  ["limit=7", "sim.shake_cycles=1"]),
+    "demo": (demo, ["--preset", "acronym"], ["num_grasps=7", "workers=3"]),
     "label-grasps": (label_grasps, ["--data", "d", "--out", "l.h5"],
                      ["per_object=7", "seed=3"]),
 }

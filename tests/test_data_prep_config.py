@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 from data_prep.cli import main
 from data_prep.config import ConfigError, fingerprint, load_config
@@ -48,7 +49,13 @@ def test_both_presets_evaluate_the_oracle():
         cfg = evaluate_parser().parse([a.replace("configs/", str(CONFIGS.parent) + "/", 1)
                                        if a.endswith(".yaml") else a for a in argv[2:]])
         assert cfg.oracle and gropt_enabled(cfg) and cfg.split == "test"
-        assert cfg.data == preset.data and cfg.num_grasps == args.num_grasps
+        assert cfg.data == preset.data
+        # the grasp count is the named evaluation's unless the demo is given one
+        assert "--num-grasps" not in argv
+        assert cfg.num_grasps == yaml.safe_load((CONFIGS.parent.parent / preset.eval_config)
+                                                .read_text())["num_grasps"]
+        args.num_grasps = 7
+        assert evaluate_command(args, preset, Path(preset.runs))[-2:] == ["--num-grasps", "7"]
 
 
 def test_overrides_apply_and_change_the_fingerprint():

@@ -1,6 +1,7 @@
 """``python -m vsigd demo`` (``make demo``): the whole pipeline on the embedded data, on a CPU.
 
     python -m vsigd demo [--workers 2] [--data data/demo] [--runs runs/demo] [--out reports/demo]
+    python -m vsigd demo --print_config       # the resolved options (a --config file of them)
     python -m vsigd demo --preset acronym      # (``make acronym``) the real ACRONYM benchmark
 
 1. build the dataset: the demo's (configs/data/demo.yaml: procedural objects, pybullet_data's
@@ -19,7 +20,6 @@ says COMPLETED is skipped, and an interrupted one resumes from its last checkpoi
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vsigd import command_line as cl
 from vsigd.lightning_cli import is_completed
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
@@ -68,9 +69,8 @@ PRESETS = {
 }
 
 
-def build_parser():
-    p = argparse.ArgumentParser(prog="python -m vsigd demo", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser() -> cl.CommandParser:
+    p = cl.CommandParser("python -m vsigd demo", __doc__)
     p.add_argument("--preset", default="demo", choices=sorted(PRESETS),
                    help="demo: the embedded data (default); acronym: the ACRONYM subset")
     p.add_argument("--data", default=None, help="dataset folder to build or reuse "
@@ -79,10 +79,13 @@ def build_parser():
                    "(default: runs/<preset>)")
     p.add_argument("--out", default=None, help="evaluation report folder "
                    "(default: reports/<preset>)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="processes for the data build and the simulator (default: all cores)")
-    p.add_argument("--num-grasps", type=int, default=50, help="grasps per object and setting")
-    p.add_argument("--wandb", action="store_true", help="log the training runs to wandb too")
+    p.add_argument("--num-grasps", type=int | None, default=None,
+                   help="grasps per object and setting (default: the preset's named "
+                        "evaluation's, configs/eval/)")
+    cl.add_run_options(p, seed=False, progress=False)
+    # all cores: the data build and the simulator are the stages that use them
+    p.set_defaults(workers=os.cpu_count() or 1)
+    cl.flag(p, "wandb", False, "log the training runs to wandb too")
     return p
 
 
@@ -103,12 +106,16 @@ def evaluate_command(args, preset: Preset, runs: Path) -> list[str]:
     return ["vsigd", "evaluate", "--config", preset.eval_config,
             "--ckpt", str(runs / "grasp_ebm/checkpoints/last.ckpt"),
             "--gripper-sdf", str(runs / "gripper_sdf/checkpoints/last.ckpt"),
-            "--data", args.data, "--out", args.out,
-            "--num-grasps", str(args.num_grasps), "--workers", str(args.workers)]
+            "--data", args.data, "--out", args.out, "--workers", str(args.workers),
+            *(["--num-grasps", str(args.num_grasps)] if args.num_grasps is not None else [])]
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    try:
+        args = parser.parse(argv)
+    except ValueError as e:
+        raise SystemExit(f"demo: {e}") from None
     preset = PRESETS[args.preset]
     args.data, args.out = args.data or preset.data, args.out or preset.out
     py = [sys.executable, "-m"]
@@ -139,6 +146,7 @@ def main(argv=None) -> int:
                                f"(~{preset.minutes['evaluate']} min)",
                                py + evaluate_command(args, preset, runs))
     total = time.perf_counter() - start
+    cl.save_config(parser, args, Path(args.out) / "demo_config.yaml")
     for name, *_ in TRAINING:  # the configs each stage trained with, beside the report
         saved = runs / name / "config.yaml"
         if saved.is_file():
