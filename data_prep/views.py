@@ -44,7 +44,7 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 def pixel_rays(width: int, height: int, fov_deg: float) -> np.ndarray:
     """(H * W, 3) unit ray directions through pixel centres, camera frame."""
     K = pinhole_intrinsics(width, height, fov_deg)
-    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    u, v = np.meshgrid(np.arange(width), np.arange(height))  # centres: OpenCV's convention
     d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)],
                  -1).reshape(-1, 3)
     return d / np.linalg.norm(d, axis=1, keepdims=True)

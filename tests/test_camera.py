@@ -73,6 +73,55 @@ def test_depth_of_a_box_becomes_points_on_its_surface(box_alone):
     assert len(half) == (mask & (depth > 0)).sum() and (half[:, 0] < 0.01).all()
 
 
+def test_pixel_centres_follow_opencv_and_the_corner_convention_is_an_option(box_alone):
+    depth, _ = box_alone
+    k = intrinsics()
+    # OpenCV's convention: the image centre of a W-pixel-wide camera is (W - 1) / 2, and the
+    # pixel there looks along the optical axis
+    assert k[0, 2] == (WIDTH - 1) / 2 and k[1, 2] == (HEIGHT - 1) / 2
+    axis = np.zeros((3, 3))
+    axis[1, 1] = 0.5
+    np.testing.assert_allclose(depth_to_points(axis, (100.0, 100.0, 1.0, 1.0)), [[0, 0, 0.5]])
+    # the same camera in the corner convention (the top-left pixel's centre at (0.5, 0.5))
+    corner = k.copy()
+    corner[:2, 2] += 0.5
+    np.testing.assert_allclose(depth_to_points(depth, corner, convention="corner"),
+                               depth_to_points(depth, k), atol=1e-12)
+    # read in the wrong convention, every point is half a pixel off: millimetres at this
+    # coarse camera (f = 72 px, 0.35 m away), off the box's surface
+    wrong = depth_to_points(depth, corner)
+    assert np.median(box_distance(transform_points(T_WORLD_CAMERA, wrong))) > 1e-3
+    with pytest.raises(ValueError, match="pixel convention: expected one of opencv, corner"):
+        depth_to_points(depth, k, convention="centre")
+
+
+def test_camera_info_files_are_read_as_robots_hand_them_over(tmp_path):
+    k = intrinsics()
+    ros1 = {"height": HEIGHT, "width": WIDTH, "distortion_model": "plumb_bob",
+            "D": [0.0] * 5, "K": k.ravel().tolist(), "P": [0.0] * 12}
+    (tmp_path / "camera_info.yaml").write_text(
+        "\n".join(f"{key}: {value}" for key, value in ros1.items()) + "\n")
+    (tmp_path / "ros2.json").write_text(json.dumps({"height": HEIGHT, "width": WIDTH,
+                                                    "k": k.ravel().tolist()}))
+    (tmp_path / "ost.yaml").write_text(
+        f"image_width: {WIDTH}\nimage_height: {HEIGHT}\ncamera_name: depth\n"
+        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: {k.ravel().tolist()}\n")
+    for name in ("camera_info.yaml", "ros2.json", "ost.yaml"):
+        path = str(tmp_path / name)
+        np.testing.assert_allclose(load_intrinsics(path, image_shape=(HEIGHT, WIDTH)), k)
+        with pytest.raises(ValueError, match=rf"is for {WIDTH} x {HEIGHT} images, the depth "
+                                             rf"image is 640 x 480"):
+            load_intrinsics(path, image_shape=(480, 640))
+    # the corner convention moves the principal point by half a pixel, into OpenCV's
+    np.testing.assert_allclose(load_intrinsics(str(tmp_path / "ros2.json"), "corner")[:2, 2],
+                               k[:2, 2] - 0.5)
+    np.testing.assert_allclose(load_intrinsics("100,100,39.5,29.5", "corner")[:2, 2],
+                               [39.0, 29.0])
+    (tmp_path / "bad.yaml").write_text("fx: 1\nwidth: 3\n")
+    with pytest.raises(ValueError, match=r"expected a CameraInfo's K .* found \['fx', 'width'\]"):
+        load_intrinsics(str(tmp_path / "bad.yaml"))
+
+
 def test_millimetres_scaled_to_metres_give_the_same_points(box_alone):
     depth, _ = box_alone
     millimetres = np.round(depth * 1000).astype(np.uint16)

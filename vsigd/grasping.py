@@ -201,12 +201,15 @@ class GraspGenerator:
 
     def generate_from_depth(self, depth, intrinsics, mask=None, depth_scale: float = 1.0,
                             camera_pose=None, crop=None, num: int = 100,
-                            table_clearance: bool = True, **generate_kwargs) -> DepthGrasps:
+                            table_clearance: bool = True, pixel_convention: str = "opencv",
+                            **generate_kwargs) -> DepthGrasps:
         """Sample ``num`` grasps for the object a depth camera sees.
 
         ``depth``: (H, W), times ``depth_scale`` in metres (0.001 for the millimetres of a
         uint16 PNG), zero or non-finite for no reading; ``intrinsics``: (fx, fy, cx, cy) or a
-        3 x 3 K; ``mask``: (H, W), nonzero on the object's pixels; ``camera_pose``: the 4 x 4
+        3 x 3 K, in OpenCV's pixel convention (the top-left pixel's centre at (0, 0), as ROS
+        CameraInfo; ``pixel_convention="corner"`` for (0.5, 0.5), vsigd.data.camera);
+        ``mask``: (H, W), nonzero on the object's pixels; ``camera_pose``: the 4 x 4
         T_world_camera of a z-up, gravity-aligned world; ``crop``: (xmin, ymin, zmin, xmax,
         ymax, zmax) metres, a box around the object (world frame with a pose, else camera
         frame). Without ``mask`` and ``crop`` the object is the largest thing standing on the
@@ -221,7 +224,8 @@ class GraspGenerator:
         from vsigd.data.segmentation import level_plane_under, object_points
 
         pose = None if camera_pose is None else camera_pose_matrix(camera_pose)
-        points = depth_to_points(depth, intrinsics, mask=mask, depth_scale=depth_scale)
+        points = depth_to_points(depth, intrinsics, mask=mask, depth_scale=depth_scale,
+                                 convention=pixel_convention)
         plane = None
         if mask is None or crop is not None:
             points, plane = object_points(points, pose, crop, seed=generate_kwargs.get("seed", 0))

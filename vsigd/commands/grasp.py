@@ -36,8 +36,10 @@ From a depth camera, instead of --pointcloud:
 The depth image (16-bit PNG or .npy; zero = no reading) becomes points in the OpenCV camera
 frame (x right, y down, z forward). The object's points are the --mask's pixels, or those
 inside --crop (metres; in the world frame with --camera-pose, else the camera frame), or else
-the largest thing standing on the dominant plane (the table). --intrinsics takes fx,fy,cx,cy
-or a K.json. With --camera-pose (a rigid 4 x 4 T_world_camera of a z-up world, .npy/.txt/.json)
+the largest thing standing on the dominant plane (the table). --intrinsics takes fx,fy,cx,cy,
+a ROS CameraInfo (.yaml/.json: K, width, height) or a K.json, in OpenCV's pixel convention
+(the top-left pixel's centre at (0, 0); --pixel-convention corner for (0.5, 0.5)). With
+--camera-pose (a rigid 4 x 4 T_world_camera of a z-up world, .npy/.txt/.json)
 grasps are sampled in the world frame, as a model trained with rotate: z needs; without it in
 the camera frame (with a warning for such a model). Then ``grasps`` are T_camera_grasp,
 ``grasps_world`` (with a pose) T_world_grasp, and ``points`` the object's points used (camera
@@ -83,8 +85,13 @@ def build_parser() -> cl.CommandParser:
     depth.add_argument("--depth", default=None,
                        help="a depth image: 16-bit PNG or .npy (H, W), zero = no reading")
     depth.add_argument("--intrinsics", default=None,
-                       help="the depth camera's fx,fy,cx,cy (pixels) or a .json with K; "
-                            "required with --depth")
+                       help="the depth camera's fx,fy,cx,cy (pixels), or a ROS CameraInfo "
+                            "(.yaml / .json: K, width, height) or a .json with K; required "
+                            "with --depth")
+    depth.add_argument("--pixel-convention", default="opencv", choices=("opencv", "corner"),
+                       help="where the intrinsics put the top-left pixel's centre: opencv "
+                            "(0, 0), as OpenCV and ROS CameraInfo; corner (0.5, 0.5), as "
+                            "OpenGL renderers")
     depth.add_argument("--mask", default=None,
                        help="PNG or .npy of the depth image's size, nonzero on the object "
                             "(default: --crop, else the largest thing on the table plane)")
@@ -147,6 +154,7 @@ def input_error(args) -> str | None:
                 "K.json (from the camera's calibration or SDK)")
     given = [f"--{o.replace('_', '-')}" for o in DEPTH_OPTIONS if getattr(args, o) is not None]
     given += [] if args.table_filter else ["--no-table-filter"]
+    given += [] if args.pixel_convention == "opencv" else ["--pixel-convention"]
     if args.pointcloud and given:
         return f"{', '.join(given)} apply to --depth only; a --pointcloud is used as it is"
     if args.depth and args.viewpoint is not None:
@@ -163,7 +171,9 @@ def depth_inputs(args) -> dict:
     depth = camera.load_depth_image(args.depth)
     scale = args.depth_scale if args.depth_scale is not None else camera.auto_depth_scale(depth)
     pose = camera.load_camera_pose(args.camera_pose) if args.camera_pose else None
-    return {"depth": depth, "intrinsics": camera.load_intrinsics(args.intrinsics),
+    # read in the given convention, handed on in OpenCV's (the default of what takes them)
+    k = camera.load_intrinsics(args.intrinsics, args.pixel_convention, depth.shape)
+    return {"depth": depth, "intrinsics": k,
             "mask": camera.load_mask(args.mask) if args.mask else None, "depth_scale": scale,
             "camera_pose": pose, "crop": parse_crop(args.crop) if args.crop else None}
 
@@ -198,6 +208,7 @@ def depth_config(args, inputs: dict, result) -> dict:
         "normal": np.asarray(result.table_plane[0]).tolist(),
         "offset": float(result.table_plane[1])}
     return {"depth": args.depth, "intrinsics": inputs["intrinsics"].tolist(),
+            "pixel_convention": args.pixel_convention,  # the given one's; intrinsics: OpenCV
             "table_filter": args.table_filter, "table_plane": plane,
             "table_dropped": result.table_dropped,
             "mask": args.mask, "depth_scale": inputs["depth_scale"],

@@ -3,6 +3,13 @@
 Camera frame: OpenCV's (x right, y down, z forward), in metres. A depth image holds the z of
 the surface seen through each pixel; zero or a non-finite value means no reading.
 
+Pixel coordinates: OpenCV's, as ROS ``CameraInfo`` and every calibration tool built on them
+hand them over: the centre of pixel (u, v) is at (u, v), so the top-left pixel's centre is
+(0, 0) and an image of width W is centred at cx = (W - 1) / 2. Intrinsics of the other common
+convention (the top-left pixel's corner at (0, 0), its centre at (0.5, 0.5): OpenGL and most
+renderers) are taken with ``convention="corner"`` (``--pixel-convention corner``); read as
+OpenCV's they put every point half a pixel off (about 0.4 mm at f = 600 px and 0.5 m).
+
 Files: depth images and masks are PNGs (16-bit for depth, the format depth cameras save) or
 .npy arrays; a camera pose is a 4 x 4 ``T_world_camera`` (.npy, whitespace-separated .txt, or
 .json holding the rows alone or under "T_world_camera").
@@ -17,6 +24,9 @@ import numpy as np
 
 from vsigd.geometry.transforms import validate_transforms
 
+# Where each convention puts the top-left pixel's centre, (c, c) in pixels (see the docstring).
+PIXEL_CONVENTIONS = {"opencv": 0.0, "corner": 0.5}
+
 # Nearest reading a depth camera gives, metres: structured-light and stereo sensors start at
 # 0.1-0.3 m. Depth beyond this many metres, read with depth_scale=1, is almost certainly an
 # image in millimetres (a uint16 PNG of a D435 holds ~300-2000 at table range).
@@ -29,18 +39,25 @@ INTEGER_DEPTH_SCALE = 0.001
 FLOAT_DEPTH_SCALE = 1.0
 
 
-def intrinsics_matrix(intrinsics) -> np.ndarray:
-    """A 3 x 3 K from ``(fx, fy, cx, cy)`` or a 3 x 3 matrix; raises on anything else."""
-    k = np.asarray(intrinsics, dtype=np.float64)
+def intrinsics_matrix(intrinsics, convention: str = "opencv") -> np.ndarray:
+    """A 3 x 3 K in OpenCV's pixel convention from ``(fx, fy, cx, cy)`` or a 3 x 3 matrix given
+    in ``convention`` (one of PIXEL_CONVENTIONS); raises on anything else."""
+    if convention not in PIXEL_CONVENTIONS:
+        raise ValueError(f"pixel convention: expected one of {', '.join(PIXEL_CONVENTIONS)}, "
+                         f"got {convention!r}")
+    k = np.array(intrinsics, dtype=np.float64)
     if k.shape == (4,):
         fx, fy, cx, cy = k
         k = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    if k.shape == (9,):  # a CameraInfo's K: the rows one after the other
+        k = k.reshape(3, 3)
     if k.shape != (3, 3):
         raise ValueError(f"intrinsics: expected (fx, fy, cx, cy) or a 3 x 3 K, got shape "
                          f"{np.shape(intrinsics)}")
     if not np.isfinite(k).all() or k[0, 0] <= 0 or k[1, 1] <= 0:
         raise ValueError(f"intrinsics: fx and fy must be positive and finite, got "
                          f"fx={k[0, 0]}, fy={k[1, 1]}")
+    k[:2, 2] -= PIXEL_CONVENTIONS[convention]
     return k
 
 
@@ -48,40 +65,62 @@ def pinhole_intrinsics(width: int, height: int, fov_deg: float) -> np.ndarray:
     """K of a camera with square pixels, a vertical field of view and the principal point at
     the image centre (the cameras of data_prep.views)."""
     f = (height / 2) / np.tan(np.deg2rad(fov_deg) / 2)
-    return intrinsics_matrix((f, f, width / 2, height / 2))
+    return intrinsics_matrix((f, f, (width - 1) / 2, (height - 1) / 2))
 
 
-def load_intrinsics(text: str) -> np.ndarray:
-    """K from ``"fx,fy,cx,cy"`` or a JSON file holding a 3 x 3 ``K`` (a list of rows, alone or
-    under the key "K"), or fx, fy, cx, cy keys."""
+def load_intrinsics(text: str, convention: str = "opencv", image_shape=None) -> np.ndarray:
+    """K (OpenCV's pixel convention) from ``"fx,fy,cx,cy"`` or a .json / .yaml file: a ROS
+    ``CameraInfo`` (``K`` or ROS 2's ``k``: 9 numbers, with ``width`` and ``height``), a
+    camera_calibration file (``camera_matrix: {data: [...]}``, ``image_width``,
+    ``image_height``), a 3 x 3 ``K`` alone, or the keys fx, fy, cx, cy. ``convention``: the
+    given numbers' pixel convention (PIXEL_CONVENTIONS). ``image_shape`` (H, W): the depth
+    image's, checked against the size the file states."""
     path = Path(text)
-    if path.suffix.lower() == ".json":
-        if not path.is_file():
-            raise FileNotFoundError(f"intrinsics file {path} does not exist")
+    if path.suffix.lower() in (".json", ".yaml", ".yml"):
+        k, size = _intrinsics_file(path)
+        if size is not None and image_shape is not None and tuple(image_shape) != size[::-1]:
+            raise ValueError(f"intrinsics file {path} is for {size[0]} x {size[1]} images, the "
+                             f"depth image is {image_shape[1]} x {image_shape[0]}: give the "
+                             "calibration of the depth stream (or of the image it is aligned to)")
         try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError) as e:
-            raise ValueError(f"intrinsics file {path} could not be read: {e}") from e
-        if isinstance(data, dict):
-            if "K" in data:
-                data = data["K"]
-            elif {"fx", "fy", "cx", "cy"} <= set(data):
-                data = [data["fx"], data["fy"], data["cx"], data["cy"]]
-            else:
-                raise ValueError(f"intrinsics file {path}: expected a key 'K' or keys fx, fy, "
-                                 f"cx, cy, found {sorted(data)}")
-        try:
-            return intrinsics_matrix(data)
+            return intrinsics_matrix(k, convention)
         except ValueError as e:
             raise ValueError(f"intrinsics file {path}: {e}") from e
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise ValueError(f"intrinsics: expected fx,fy,cx,cy or a .json file, got {text!r}") \
-            from None
+        raise ValueError(f"intrinsics: expected fx,fy,cx,cy or a .json / .yaml file, got "
+                         f"{text!r}") from None
     if len(values) != 4:
         raise ValueError(f"intrinsics: expected 4 numbers fx,fy,cx,cy, got {len(values)}")
-    return intrinsics_matrix(values)
+    return intrinsics_matrix(values, convention)
+
+
+def _intrinsics_file(path: Path):
+    """(K as given, (width, height) or None) of an intrinsics file (load_intrinsics)."""
+    import yaml
+
+    if not path.is_file():
+        raise FileNotFoundError(f"intrinsics file {path} does not exist")
+    try:  # JSON is YAML
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise ValueError(f"intrinsics file {path} could not be read: {e}") from e
+    if not isinstance(data, dict):
+        return data, None
+    size = None
+    for w, h in (("width", "height"), ("image_width", "image_height")):
+        if w in data and h in data:
+            size = (int(data[w]), int(data[h]))
+    for key in ("K", "k"):
+        if key in data:
+            return data[key], size
+    if isinstance(data.get("camera_matrix"), dict) and "data" in data["camera_matrix"]:
+        return data["camera_matrix"]["data"], size
+    if {"fx", "fy", "cx", "cy"} <= set(data):
+        return [data["fx"], data["fy"], data["cx"], data["cy"]], size
+    raise ValueError(f"intrinsics file {path}: expected a CameraInfo's K (or k, or "
+                     f"camera_matrix.data) or the keys fx, fy, cx, cy, found {sorted(data)}")
 
 
 def check_intrinsics_fit(k: np.ndarray, shape: tuple[int, int]) -> None:
@@ -89,17 +128,19 @@ def check_intrinsics_fit(k: np.ndarray, shape: tuple[int, int]) -> None:
     of another resolution (e.g. 1280 x 720 calibration for a 640 x 480 image)."""
     height, width = shape
     cx, cy = k[0, 2], k[1, 2]
-    if not (0 <= cx <= width and 0 <= cy <= height):
+    if not (-0.5 <= cx <= width - 0.5 and -0.5 <= cy <= height - 0.5):
         raise ValueError(f"intrinsics do not fit the {width} x {height} depth image: the "
                          f"principal point ({cx:g}, {cy:g}) lies outside it (intrinsics of "
                          "another resolution? scale fx, fy, cx, cy with the image)")
 
 
-def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0) -> np.ndarray:
+def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0,
+                    convention: str = "opencv") -> np.ndarray:
     """(P, 3) camera-frame points, metres, one per valid pixel of ``depth`` inside ``mask``.
 
     ``depth``: (H, W), times ``depth_scale`` in metres, zero or non-finite for no reading;
-    ``intrinsics``: (fx, fy, cx, cy) or a 3 x 3 K; ``mask``: (H, W), nonzero where the object is.
+    ``intrinsics``: (fx, fy, cx, cy) or a 3 x 3 K in ``convention`` (PIXEL_CONVENTIONS);
+    ``mask``: (H, W), nonzero where the object is.
     Raises when the mask is of another size, the intrinsics do not fit the image, no pixel is
     valid, or the depth is plainly not in metres after scaling.
     """
@@ -108,7 +149,7 @@ def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0) -> n
         raise ValueError(f"depth: expected an (H, W) image, got shape {depth.shape}")
     if not depth_scale > 0:
         raise ValueError(f"depth_scale must be positive, got {depth_scale}")
-    k = intrinsics_matrix(intrinsics)
+    k = intrinsics_matrix(intrinsics, convention)
     check_intrinsics_fit(k, depth.shape)
     z = depth.astype(np.float64) * depth_scale
     valid = np.isfinite(z) & (z > 0)
@@ -130,8 +171,8 @@ def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0) -> n
                          "depth_scale=0.001, --depth-scale 0.001)")
     v, u = np.nonzero(valid)
     zv = z[v, u]
-    x = (u + 0.5 - k[0, 2]) * zv / k[0, 0]  # pixel centres: pixel (0, 0) spans [0, 1)
-    y = (v + 0.5 - k[1, 2]) * zv / k[1, 1]
+    x = (u - k[0, 2]) * zv / k[0, 0]  # pixel centres at integer coordinates (OpenCV)
+    y = (v - k[1, 2]) * zv / k[1, 1]
     return np.stack([x, y, zv], axis=1)
 
 
@@ -145,8 +186,9 @@ def points_to_depth(points_cam, intrinsics, shape: tuple[int, int]) -> np.ndarra
     depth = np.full((height, width), np.inf)
     front = points[:, 2] > 0
     p = points[front]
-    u = np.floor(p[:, 0] / p[:, 2] * k[0, 0] + k[0, 2]).astype(np.int64)
-    v = np.floor(p[:, 1] / p[:, 2] * k[1, 1] + k[1, 2]).astype(np.int64)
+    # pixel (u, v) spans [u - 0.5, u + 0.5) (OpenCV's centres at integer coordinates)
+    u = np.floor(p[:, 0] / p[:, 2] * k[0, 0] + k[0, 2] + 0.5).astype(np.int64)
+    v = np.floor(p[:, 1] / p[:, 2] * k[1, 1] + k[1, 2] + 0.5).astype(np.int64)
     inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
     np.minimum.at(depth, (v[inside], u[inside]), p[inside, 2])
     depth[~np.isfinite(depth)] = 0.0
