@@ -28,7 +28,7 @@ from vsigd.data.camera import (
     points_to_depth,
 )
 from vsigd.data.segmentation import (
-    ABOVE_MARGIN_M,
+    MIN_ABOVE_MARGIN_M,
     level_plane_under,
     object_points,
     parse_crop,
@@ -136,7 +136,7 @@ def test_box_on_a_table_is_segmented_without_a_mask(box_on_table):
     points = depth_to_points(depth, intrinsics())
     on_box = points[owner[depth > 0] == 0]
     height = transform_points(T_WORLD_CAMERA, on_box)[:, 2]
-    expected = on_box[height > ABOVE_MARGIN_M + 1e-3]  # the table's band of noise is left out
+    expected = on_box[height > MIN_ABOVE_MARGIN_M + 1e-3]  # the table's band is left out
     for pose in (None, T_WORLD_CAMERA):  # with a pose the table must also be level
         found, (normal, offset) = table_top_object(points, pose)
         assert box_distance(transform_points(T_WORLD_CAMERA, found)).max() < 1e-3
@@ -151,6 +151,31 @@ def test_box_on_a_table_is_segmented_without_a_mask(box_on_table):
     tilted = make_transform(np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0.0]]))
     with pytest.raises(ValueError, match=r"no level .*give --mask .* or --crop"):
         table_top_object(points, tilted)
+
+
+@pytest.mark.parametrize("thickness, level", [(0.005, 0.0), (0.02, 0.0), (0.02, 1.0),
+                                               (0.006, 1.0)])
+def test_objects_a_few_millimetres_thick_are_found_above_the_noise(thickness, level):
+    # a flat box (scissors, a knife lying down) on the table, clean or as a D435 sees it
+    import trimesh
+
+    from vsigd.data.depth_noise import apply_depth_noise
+
+    flat = trimesh.creation.box((0.08, 0.05, thickness))
+    flat.apply_translation([0.0, 0.0, thickness / 2])
+    depth, owner = render([flat, table_mesh()])
+    depth = apply_depth_noise(depth, rng=np.random.default_rng(3), level=level)
+    found, (normal, offset) = table_top_object(depth_to_points(depth, intrinsics()),
+                                               T_WORLD_CAMERA)
+    world = transform_points(T_WORLD_CAMERA, found)
+    seen = ((owner == 0) & (depth > 0)).sum()
+    # most of its top is found, and nothing of the table away from its outline: the noise's
+    # pixel jitter moves a few of its edge readings by a pixel or two (5 mm each at this coarse
+    # camera), no further than the cluster radius
+    assert len(found) >= 0.7 * seen
+    outside = np.maximum(np.abs(world[:, 0]) - 0.04, np.abs(world[:, 1]) - 0.025)
+    assert (outside < 0.006).mean() >= 0.95 and outside.max() < 0.02
+    assert world[:, 2].min() > 0.0 and world[:, 2].max() < thickness + 0.006
 
 
 def test_crop_keeps_the_box_in_the_world_or_the_camera_frame(box_on_table):
@@ -186,7 +211,8 @@ def test_bad_depth_input_gets_an_error_that_names_it(box_on_table):
     with pytest.raises(ValueError, match="plainly in millimetres .*--depth-scale 0.001"):
         depth_to_points((depth * 1000).astype(np.uint16), k, depth_scale=1.0)
     flat, _ = render([table_mesh()])
-    with pytest.raises(ValueError, match=r"no point lies more than 1 cm above the table"):
+    with pytest.raises(ValueError, match=r"no point stands above the table plane by more than "
+                                         r"its depth noise \(2.0-2.0 mm"):
         table_top_object(depth_to_points(flat, k))
     with pytest.raises(ValueError, match="each min must be below its max"):
         parse_crop("0,0,0,-1,1,1")

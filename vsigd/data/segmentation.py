@@ -5,8 +5,9 @@ Two ways, both on camera-frame points (OpenCV: x right, y down, z forward, metre
 - a crop box ``(xmin, ymin, zmin, xmax, ymax, zmax)`` keeps the points inside it, in the world
   frame when a camera pose is given (``T_world_camera``), else in the camera frame;
 - otherwise the scene is taken to be objects standing on a table: the dominant plane is fitted
-  by RANSAC, the points above it (on the camera's side) and over it (inside the outline of its
-  points) are kept, and of those the largest Euclidean cluster is the object.
+  by RANSAC, the points above it (on the camera's side, by more than the table's own depth
+  noise: ``above_margins``) and over it (inside the outline of its points) are kept, and of
+  those the largest Euclidean cluster is the object.
 
 With a camera pose the table must also be level in the world frame (z up), which keeps a wall
 or a box's big face from being taken for the table.
@@ -23,12 +24,23 @@ import numpy as np
 
 from vsigd.geometry.transforms import transform_points
 
-# Largest distance from the plane of a table point, metres. Consumer depth cameras read a flat
-# table at 0.5-1 m with 1-3 mm of noise (more at slanted views and at range), so 1 cm takes in
-# the whole noisy band; what stands higher than that is an object.
+# Largest distance from the plane of a table point while the plane is found, metres. Consumer
+# depth cameras read a flat table at 0.5-1 m with 1-3 mm of noise (more at slanted views and
+# at range), so 1 cm takes in the whole noisy band.
 PLANE_THRESHOLD_M = 0.01
-# Kept points lie this far above the plane: the table's band of noise is left out.
-ABOVE_MARGIN_M = PLANE_THRESHOLD_M
+# A point belongs to an object when it stands above the table by more than NOISE_SIGMAS x the
+# depth noise at its range: the robust spread (1.4826 x the median absolute deviation, which an
+# object lying among the table's points hardly moves) of the table points' heights, in
+# NOISE_BINS ranges of depth of equal counts (a depth camera's noise grows with range, and its
+# pixel jitter on a slanted table adds some at every range: vsigd.data.depth_noise),
+# interpolated over depth. So a knife 2 cm thick or scissors 6 mm thick are found on a clean
+# image, and the band of a noisy one is left out; the table points the noise's tails lift
+# above it are specks, which the neighbour count below removes.
+NOISE_SIGMAS = 4.0
+NOISE_BINS = 8
+# ... and at least this far: a 16-bit depth image in millimetres reads a flat table in 1 mm
+# steps, and two steps are more than its rounding.
+MIN_ABOVE_MARGIN_M = 0.002
 # RANSAC hypotheses. With a table of at least 30% of the points, one draw of 3 points is all
 # table with probability 0.3^3 = 2.7%, and 500 draws miss it with probability 1e-6.
 RANSAC_ITERATIONS = 500
@@ -47,6 +59,9 @@ MAX_TABLE_TILT_DEG = 20.0
 # at a missing pixel, and objects closer than that are one thing to a 2 cm wide finger.
 CLUSTER_RADIUS_FLOOR_M = 0.01
 CLUSTER_SPACING_FACTOR = 4.0
+# An object's point has at least this many others within the cluster radius; a point of the
+# table that the noise lifts above the margin stands alone (its neighbours are the table's).
+MIN_NEIGHBOURS = 3
 # Points whose nearest neighbours set the typical spacing: a median of 2000 is a steady one.
 SPACING_SAMPLE = 2000
 # The level plane under an object without a fitted table passes through this quantile of its
@@ -125,6 +140,16 @@ def fit_plane(points: np.ndarray, threshold: float = PLANE_THRESHOLD_M,
     if up is None or abs(refined @ up) >= min_cos:
         normal, offset = refined, -float(centre @ refined)
         inliers = np.abs(points @ normal + offset) < threshold
+        # once more on the points within the table's own noise band: an object lower than the
+        # threshold (a knife lying flat) no longer lifts the plane
+        heights = points @ normal + offset
+        band = np.abs(heights) < above_margins(heights, inliers, points[:, 2])
+        if band.sum() >= 3:
+            centre = points[band].mean(axis=0)
+            normal = np.linalg.svd(points[band] - centre, full_matrices=False)[2][-1]
+            normal = normal if normal @ refined > 0 else -normal
+            offset = -float(centre @ normal)
+            inliers = np.abs(points @ normal + offset) < threshold
     if offset < 0:  # the camera (the origin) on the positive side
         normal, offset = -normal, -offset
     if inliers.mean() < MIN_PLANE_FRACTION:
@@ -187,6 +212,29 @@ def largest_cluster(points: np.ndarray, radius: float) -> np.ndarray:
     return point_labels == np.argmax(np.bincount(point_labels))
 
 
+def above_margins(heights: np.ndarray, table: np.ndarray, depths: np.ndarray) -> np.ndarray:
+    """(P,) the height above the table from which each point is an object's (see NOISE_SIGMAS),
+    from the points' ``heights`` above it, which of them are the ``table``'s and their camera
+    ``depths`` (z); between MIN_ABOVE_MARGIN_M and PLANE_THRESHOLD_M."""
+    band, z = heights[table], depths[table]
+    if len(z) < NOISE_BINS:
+        return np.full(len(heights), PLANE_THRESHOLD_M)
+    bins = np.array_split(np.argsort(z), NOISE_BINS)
+    centres = np.array([np.median(z[b]) for b in bins])
+    spread = np.array([1.4826 * np.median(np.abs(band[b] - np.median(band[b]))) for b in bins])
+    return np.clip(NOISE_SIGMAS * np.interp(depths, centres, spread), MIN_ABOVE_MARGIN_M,
+                   PLANE_THRESHOLD_M)
+
+
+def with_neighbours(points: np.ndarray, radius: float, count: int = MIN_NEIGHBOURS) -> np.ndarray:
+    """Bool mask of the points with at least ``count`` others within ``radius``: an object's
+    surface, not the isolated specks of noise."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    return np.array([len(n) > count for n in tree.query_ball_point(points, radius)], dtype=bool)
+
+
 def table_top_object(points_cam: np.ndarray, camera_pose=None,
                      seed: int = 0) -> tuple[np.ndarray, tuple[np.ndarray, float]]:
     """The largest cluster standing on the dominant (with a pose: level) plane, camera frame,
@@ -200,17 +248,23 @@ def table_top_object(points_cam: np.ndarray, camera_pose=None,
         raise ValueError(f"segmentation: no{level} table plane holds {MIN_PLANE_FRACTION:.0%} of "
                          f"the depth image's points; {fix}")
     normal, offset, table = plane
-    above = points_cam @ normal + offset > ABOVE_MARGIN_M
+    heights = points_cam @ normal + offset
+    margins = above_margins(heights, table, points_cam[:, 2])
+    above = heights > margins
     if not above.any():
-        raise ValueError(f"segmentation: no point lies more than {ABOVE_MARGIN_M * 100:g} cm "
-                         f"above the table plane (the object is too flat or not in view); {fix}")
+        raise ValueError(f"segmentation: no point stands above the table plane by more than its "
+                         f"depth noise ({margins.min() * 1000:.1f}-{margins.max() * 1000:.1f} mm "
+                         "over the image): the object is not in view, or flatter than the "
+                         f"noise; {fix}")
     candidates = points_cam[above]
     candidates = candidates[over_plane(candidates, normal, points_cam[table])]
+    # the image's own spacing: the candidates' would grow with the specks among them
+    radius = cluster_radius(points_cam, seed)
+    candidates = candidates[with_neighbours(candidates, radius)]
     if not len(candidates):
         raise ValueError("segmentation: points stand above the table plane, but none over the "
-                         f"table's visible area; {fix}")
-    return (candidates[largest_cluster(candidates, cluster_radius(candidates, seed))],
-            (normal, offset))
+                         f"table's visible area in a group of more than {MIN_NEIGHBOURS}; {fix}")
+    return candidates[largest_cluster(candidates, radius)], (normal, offset)
 
 
 def object_points(points_cam: np.ndarray, camera_pose=None, crop=None,
