@@ -36,7 +36,13 @@ from vsigd.data.segmentation import (
 )
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import invert, make_transform, transform_points
-from vsigd.grasping import TABLE_MARGIN_M, GraspGenerator, TableWarning, clears_table
+from vsigd.grasping import (
+    TABLE_MARGIN_M,
+    GraspGenerator,
+    TableWarning,
+    clears_table,
+    plane_in_frame,
+)
 
 
 @pytest.fixture(scope="module")
@@ -300,28 +306,42 @@ def test_grasps_from_depth_keep_the_hand_above_the_table(tiny_grasp_ebm_ckpt, bo
     generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt)
     depth, _ = box_on_table
     num = 8
-    kept = generator.generate_from_depth(depth, intrinsics(), camera_pose=T_WORLD_CAMERA,
-                                         num=num, seed=0)
-    assert kept.grasps_camera.shape == (num, 4, 4) and kept.table_dropped > 0
+    seen = {"depth": depth, "intrinsics": intrinsics(), "camera_pose": T_WORLD_CAMERA}
+    kept = generator.generate_from_depth(**seen, num=num, seed=0)
+    assert kept.grasps_camera.shape == (num, 4, 4)
     assert (_lowest_surface_height(kept.grasps_world) >= -TABLE_MARGIN_M).all()
     np.testing.assert_allclose(kept.table_plane[0], T_WORLD_CAMERA[2, :3], atol=1e-3)
-    # unfiltered, the tiny model puts hands under the table; the filtered grasps are the first
-    # that clear it of the smallest such sample that holds num of them, in its order
+    # the table reaches the sampler as the cloud's support plane (the world's z = 0 here): the
+    # grasps are generate's with it, which the selection ranked clear of the table first
+    plane = plane_in_frame(kept.table_plane, T_WORLD_CAMERA)
+    np.testing.assert_allclose([*plane[0], plane[1]], [0, 0, 1, 0], atol=1e-3)
+    cloud = transform_points(T_WORLD_CAMERA, kept.points_camera)
+    for factor in (1, 2, 4):  # the tiny model draws no more candidates than asked (oversample 1)
+        direct, _ = generator.generate(cloud, num * factor, seed=0,
+                                       viewpoint=T_WORLD_CAMERA[:3, 3], support_plane=plane)
+        if clears_table(direct[:num], ([0, 0, 1.0], 0.0)).all():
+            break
+    assert kept.table_dropped == 0
+    np.testing.assert_allclose(kept.grasps_world, direct[:num], atol=1e-9)
+    # unfiltered, the tiny model puts hands under the table
+    raw = generator.generate_from_depth(**seen, num=num, seed=0, table_clearance=False)
+    assert (_lowest_surface_height(raw.grasps_world) < -TABLE_MARGIN_M).any()
+    # the filter alone (the sampler told of no table): the filtered grasps are the first that
+    # clear it of the smallest such sample that holds num of them, in its order
+    blind = generator.generate_from_depth(**seen, num=num, seed=0, support_plane=None)
+    assert blind.table_dropped > 0
     for factor in (1, 2, 4):
-        raw = generator.generate_from_depth(depth, intrinsics(), camera_pose=T_WORLD_CAMERA,
-                                            num=num * factor, seed=0, table_clearance=False)
-        below = _lowest_surface_height(raw.grasps_world) < -TABLE_MARGIN_M
-        assert below.any()
+        raw = generator.generate_from_depth(**seen, num=num * factor, seed=0,
+                                            table_clearance=False)
         clear = np.flatnonzero(clears_table(raw.grasps_camera, raw.table_plane))
         if len(clear) >= num:
             break
-    np.testing.assert_allclose(kept.grasps_camera, raw.grasps_camera[clear[:num]], atol=1e-9)
-    np.testing.assert_allclose(kept.energies, raw.energies[clear[:num]])
-    assert kept.table_dropped == clear[num - 1] + 1 - num
+    np.testing.assert_allclose(blind.grasps_camera, raw.grasps_camera[clear[:num]], atol=1e-9)
+    np.testing.assert_allclose(blind.energies, raw.energies[clear[:num]])
+    assert blind.table_dropped == clear[num - 1] + 1 - num
     # no refill rounds: fewer than asked come back, with a warning that says why
     monkeypatch.setattr("vsigd.grasping.MAX_TABLE_OVERSAMPLE", 1)
     with pytest.warns(TableWarning, match=r"only \d of the 8 grasps asked for clear the table: "
                       r"\d+ of the 8 grasps sampled .*--no-table-filter"):
-        short = generator.generate_from_depth(depth, intrinsics(), camera_pose=T_WORLD_CAMERA,
-                                              num=num, seed=0)
+        short = generator.generate_from_depth(**seen, num=num, seed=0, support_plane=None)
     assert 0 < len(short.grasps_camera) < num

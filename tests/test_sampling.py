@@ -168,6 +168,32 @@ def test_gropt_collision_cost_is_zero_for_a_clear_grasp():
     assert costs["pinch"].item() < 1e-3
 
 
+def test_gropt_lifts_fingertips_that_reach_into_the_table():
+    # a flat box 1 cm tall lying on a table (its top at z = -0.005); grasps from above whose
+    # fingertips sink 4-10 mm into the table, refined by the table cost alone
+    points = _box_points(0.005)[None]
+    table = torch.tensor([[0.0, 0.0, 1.0, 0.005]])  # z + 0.005 = height above the table
+    tip = float(gripper.FINGERTIP_Z)
+    T = _top_down_grasps([tip - 0.005 - d for d in (0.004, 0.007, 0.010)], [0.0] * 3)
+    config = GrOptConfig(gamma_collision=0.0, gamma_pinch=0.0)
+    costs = GrOpt(analytic_gripper_sdf, config, S)
+    before = costs.costs(T, points, table)["table"]
+    # the cost is the collision cost's form of the hand's lowest point (exact at its vertices)
+    lowest = gripper.lowest_heights(T[0].double().numpy(), [0.0, 0.0, 1.0], 0.005)
+    np.testing.assert_allclose(before[0].numpy(), np.exp(-config.beta * S * lowest) - 1,
+                               rtol=1e-4)
+    assert (lowest < -0.003).all()
+    T_after, _ = langevin_sample(lambda H, s: torch.zeros(H.shape[:2]), T,
+                                 LangevinConfig(steps_per_level=0, final_steps=30), S,
+                                 final_cost=lambda H: costs(H, points, table))
+    after = gripper.lowest_heights(T_after[0].double().numpy(), [0.0, 0.0, 1.0], 0.005)
+    assert (after > -0.001).all(), after  # within a millimetre of the table top, or above it
+    # a clear grasp costs nothing, and without a table there is no table cost
+    clear = _top_down_grasps([tip + 0.001], [0.0])
+    assert costs.costs(clear, points, table)["table"].item() == 0.0
+    assert "table" not in costs.costs(clear, points)
+
+
 def _dense_gropt_costs(T, points, config):
     """GrOpt's two costs by their formulas over every point of the cloud: the collision cost
     mean_x max(exp(-beta d(x)) - 1, 0) and the pinch box of the points in and near the closing

@@ -274,3 +274,35 @@ def test_a_view_checked_against_its_decoded_far_side(tiny_grasp_ebm_ckpt, tiny_d
     assert grasps.shape == (1, 4, 4, 4) and np.isfinite(scores).all()
     assert len(seen) == 1 and seen[0][0] == "decoded" and seen[0][1] is task.shape_net
     assert seen[0][2].ndim == 2 and seen[0][2].shape[1] == 3
+
+
+def test_a_support_plane_keeps_the_hand_above_the_table(cube_cloud):
+    from vsigd.sampling.langevin import LangevinConfig
+
+    # the cube stands on a table at z = -0.02; a grasp from the side (approach +x, closing
+    # along y) at the cube's mid-height puts the palm's lower edge below the table; raised so
+    # that it sinks 3 mm (within the margin) or not at all, it clears the table
+    side = np.eye(4)
+    side[:3, :3] = [[0, 0, 1.0], [1, 0, 0], [0, 1, 0]]
+    side[:3, 3] = -side[:3, :3] @ gripper.PINCH_CENTRE
+    table = (np.array([0, 0, 1.0]), 0.02)
+    mid = gripper.lowest_heights(side[None], *table)[0]
+    assert mid < -0.01
+    grasps = np.stack([side, side, side])
+    grasps[1, 2, 3] -= mid + 0.003
+    grasps[2, 2, 3] -= mid
+    assert feasible(cube_cloud, grasps, SelectionConfig()).tolist() == [True] * 3
+    assert feasible(cube_cloud, grasps, SelectionConfig(), plane=table).tolist() == [
+        False, True, True]
+    # through the sampler: of the same draws, none of those kept reach below the table
+    prior_only = LangevinConfig(steps_per_level=0, final_steps=0)
+    selection = SelectionConfig(oversample=64, max_oversample=None)
+    plain, _ = sample_with(_CountingFlat(), [cube_cloud], 4, prior_only, 8.0,
+                           selection=selection)
+    on_table, _ = sample_with(_CountingFlat(), [cube_cloud], 4, prior_only, 8.0,
+                              selection=selection, support_planes=[table])
+    assert (gripper.lowest_heights(plain[0], *table) < -0.005).any()
+    assert (gripper.lowest_heights(on_table[0], *table) >= -0.005).all()
+    with pytest.raises(ValueError, match=r"support plane 0: expected \(normal \(3,\), offset\)"):
+        sample_with(_CountingFlat(), [cube_cloud], 4, prior_only, 8.0,
+                    support_planes=[(np.zeros(3), 0.0)])

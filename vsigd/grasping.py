@@ -33,11 +33,13 @@ With a camera pose the grasps are sampled in the world frame (the cloud moved by
 ``rotate: z`` model needs; without one they are sampled in the camera frame, ``grasps_world``
 is None, and a ``rotate: z`` model gets a FrameWarning.
 
-The model sees the object's points only, not the table, so some of its grasps come from under
-it. Where the table is known, ``result.table_plane`` (normal, offset) in the camera frame --
-fitted by the segmentation, else with a camera pose the world's level plane under the object's
-lowest points -- grasps whose hand reaches below it are dropped and more are sampled in their
-place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts them).
+The model is conditioned on the object's points only, not the table, so some of its candidates
+come from under it. Where the table is known, ``result.table_plane`` (normal, offset) in the
+camera frame -- fitted by the segmentation, else with a camera pose the world's level plane under
+the object's lowest points -- is the sampler's support plane: the selection keeps the hand above
+it and GrOpt's table cost lifts candidates off it (``generate(..., support_plane=...)`` does the
+same for a cloud); grasps whose hand still reaches below it are dropped and more are sampled in
+their place (``table_clearance=False`` keeps them; ``result.table_dropped`` counts them).
 
 ``generate`` also takes a list of clouds and then samples all objects in one batch, returning
 (B, num, 4, 4) grasps and (B, num) energies.
@@ -64,16 +66,13 @@ from vsigd.data.pointcloud_files import validate_point_cloud
 from vsigd.geometry import gripper
 from vsigd.geometry.transforms import invert, transform_points
 from vsigd.sampling.grasp_sampler import sample_grasps
+from vsigd.sampling.selection import TABLE_MARGIN_M
 from vsigd.sampling.settings import CRITIC_GUIDANCE, GraspRequest, GraspSettings
 
 __all__ = ["CRITIC_GUIDANCE", "DepthGrasps", "GraspGenerator", "clears_table"]
 
 # An encoder needs enough points to see a shape (vsigd.commands.reconstruct uses the same floor).
 MIN_POINTS = 32
-# A hand point may lie this far below the table plane before its grasp is dropped: the plane is
-# known to a few millimetres (1-3 mm of depth noise, a camera pose a degree off tilts it by
-# ~2 mm across a hand), and a grasp of an object's base must be free to reach down to it.
-TABLE_MARGIN_M = 0.005
 # Rounds that refill dropped grasps sample 2x, then 4x the grasps asked for: where fewer than a
 # quarter clear the table, the plane, the pose or the model is at fault, not the sample size.
 MAX_TABLE_OVERSAMPLE = 4
@@ -146,7 +145,7 @@ class GraspGenerator:
 
     def generate(self, points, num: int = 100, settings: GraspSettings | None = None,
                  seed: int = 0, viewpoint=None, collision_points=None, energy_model=None,
-                 progress: bool = False):
+                 progress: bool = False, support_plane=None):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -166,6 +165,10 @@ class GraspGenerator:
         also rejects grasps that would start in its mirrored far side, which GrOpt's costs see
         too (vsigd.sampling.selection; ``collision_points``, which see that side, replace the
         guess).
+        ``support_plane`` ((normal (3,), offset) in the cloud's frame, the object on the side of
+        ``x @ normal + offset > 0``, or one per cloud, None for a cloud on no known table): the
+        table the object stands on, which the selection keeps the hand above (up to
+        ``selection.table_margin``) and GrOpt's table cost lifts candidates off.
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)
@@ -191,8 +194,11 @@ class GraspGenerator:
                 raise ValueError(f"viewpoint: expected one per cloud ({len(clouds)}), got "
                                  f"{len(given)}")
             viewpoints = [None if v is None else viewpoint_array(v) for v in given]
+        planes = None
+        if support_plane is not None:
+            planes = [support_plane] if single else list(support_plane)
         request = GraspRequest(clouds, int(num), settings or self.settings, seed, viewpoints,
-                               collision_clouds, progress=progress)
+                               collision_clouds, support_planes=planes, progress=progress)
         with evaluation_mode(self.task):
             grasps, energies = sample_grasps(
                 energy_model or self.task.conditioned_energy(averaged=True), request,
@@ -245,6 +251,8 @@ class GraspGenerator:
         T_cloud_camera = np.eye(4) if pose is None else pose
         # one camera's view: the selection mirrors its far side from the camera's centre
         generate_kwargs.setdefault("viewpoint", T_cloud_camera[:3, 3])
+        if table_clearance and plane is not None:  # the sampler steers the hand off it
+            generate_kwargs.setdefault("support_plane", plane_in_frame(plane, T_cloud_camera))
         grasps, energies, dropped = self._generate_clear(
             transform_points(T_cloud_camera, points), num, invert(T_cloud_camera),
             plane if table_clearance else None, generate_kwargs)
@@ -260,14 +268,16 @@ class GraspGenerator:
             grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
             if plane is None:
                 return grasps, energies, 0
-            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane))
+            settings = generate_kwargs.get("settings") or self.settings
+            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane,
+                                                settings.selection.table_margin))
             if len(clear) >= num or factor >= MAX_TABLE_OVERSAMPLE:
                 break
             factor *= 2
         kept = clear[:num]
         dropped = (kept[-1] + 1 if len(kept) == num else len(grasps)) - len(kept)
         message = (f"{dropped} of the {len(grasps)} grasps sampled put the hand more than "
-                   f"{TABLE_MARGIN_M * 1000:g} mm below the table plane (a wrong camera pose, "
+                   f"{settings.selection.table_margin * 1000:g} mm below the table plane (a wrong camera pose, "
                    "a wrong table, or a model that does not know this view); "
                    "table_clearance=False (--no-table-filter) keeps them")
         if not len(kept):
@@ -288,6 +298,12 @@ def evaluation_mode(module):
         yield module
     finally:
         module.train(was_training)
+
+
+def plane_in_frame(plane, T_frame_camera: np.ndarray) -> tuple[np.ndarray, float]:
+    """A plane (normal, offset) of the camera frame in the frame of ``T_frame_camera``."""
+    normal = T_frame_camera[:3, :3] @ np.asarray(plane[0], dtype=np.float64)
+    return normal, float(plane[1]) - float(normal @ T_frame_camera[:3, 3])
 
 
 def viewpoint_array(value) -> np.ndarray:

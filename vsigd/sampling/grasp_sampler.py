@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vsigd.geometry import gripper
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
@@ -48,7 +49,9 @@ def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
     selection's mirror check of the side each view missed (vsigd.sampling.selection), and with
     GrOpt's ``far_side`` its costs see the mirrored points too; collision clouds, which see
     more, replace the guess. A view draws ``selection.view_oversample`` candidates per grasp
-    (SelectionConfig.for_views).
+    (SelectionConfig.for_views). ``request.support_planes`` (B planes (normal, offset), each
+    cloud's frame, or None): the table each object stands on, which the selection keeps the
+    hand above and, with GrOpt, its table cost lifts candidates off.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
@@ -63,12 +66,13 @@ def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
                    settings.gropt, settings.selection,
                    critic if settings.use_critic else None, request.seed, device,
                    request.progress, settings.critic_guidance if settings.use_critic else 0.0,
-                   request.initial, request.collision_clouds, request.viewpoints)
+                   request.initial, request.collision_clouds, request.viewpoints,
+                   request.support_planes)
 
 
 def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, gropt,
             selection, critic, seed, device, progress, critic_guidance, initial,
-            collision_clouds, viewpoints):
+            collision_clouds, viewpoints, planes=None):
     """sample_grasps with the request and settings unpacked (a GrOpt ``gripper_sdf`` only where
     it refines, a ``critic`` only where it ranks)."""
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
@@ -84,6 +88,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     elif len(viewpoints) != len(clouds):
         raise ValueError(f"viewpoints: expected one per cloud ({len(clouds)}), got "
                          f"{len(viewpoints)}")
+    planes = support_planes(planes, len(clouds))
     if initial is not None:
         initial = np.array(initial, dtype=np.float64)
         if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
@@ -94,7 +99,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
         if not all(views):  # the views draw more candidates than the other clouds: apart
             args = (sampler, translation_scale, gripper_sdf, gropt, selection, critic, seed,
                     device, progress, critic_guidance)
-            return _views_apart(energy_model, clouds, num, viewpoints, args)
+            return _views_apart(energy_model, clouds, num, viewpoints, planes, args)
         selection = selection.for_views()
 
     # each view's far side, once: the selection checks it, GrOpt's costs may see it
@@ -109,21 +114,26 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     def draw(indices, count, round_seed, start=None):
         # with selection, the sampler's pruning keeps feasible candidates first, as the end does
         checks = None if selection.oversample == 1 or sampler.prune_sigma is None else [
-            lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i]) for i in indices]
+            lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i], planes[i])
+            for i in indices]
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
                            progress, critic_guidance, start,
-                           [gropt_clouds[i] for i in indices], sampler.kept(count, num), checks)
+                           [gropt_clouds[i] for i in indices], sampler.kept(count, num), checks,
+                           [planes[i] for i in indices])
 
     first = num * selection.oversample if initial is None else initial.shape[1]
     T, energy, cost = draw(range(len(clouds)), first, seed, initial)
     candidates = [[t] for t in T]
     energies = [[e] for e in energy]
     costs = [[c] for c in cost] if cost is not None else None
-    if selection.oversample == 1:  # no selection: all feasible
-        ok = [np.ones(t.shape[0], bool) for t in T]
+    if selection.oversample == 1:  # no selection: all feasible, but for a known table
+        ok = [np.ones(t.shape[0], bool) if pl is None else
+              gripper.lowest_heights(t, *pl) >= -selection.table_margin
+              for t, pl in zip(T, planes, strict=True)]
     else:
-        ok = [feasible(c, t, selection, f) for c, t, f in zip(checked, T, fars, strict=True)]
+        ok = [feasible(c, t, selection, f, pl)
+              for c, t, f, pl in zip(checked, T, fars, planes, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num`` (counted
     # as drawn from the prior: with the sampler's pruning, fewer come back)
@@ -141,7 +151,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
             if costs is not None:
                 costs[b].append(cost_more[k])
             ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection,
-                                                    fars[b])])
+                                                    fars[b], planes[b])])
         drawn += count
     grasps, scores = [], []
     for b in range(len(clouds)):
@@ -153,7 +163,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     return np.stack(grasps), np.stack(scores)
 
 
-def _views_apart(energy_model, clouds, num, viewpoints, args):
+def _views_apart(energy_model, clouds, num, viewpoints, planes, args):
     """_sample for a batch of single views and other clouds: each group in one call, the
     results in the clouds' order."""
     grasps = np.empty((len(clouds), num, 4, 4))
@@ -162,22 +172,44 @@ def _views_apart(energy_model, clouds, num, viewpoints, args):
         group = [b for b, v in enumerate(viewpoints) if (v is not None) == is_view]
         grasps[group], scores[group] = _sample(
             energy_model, [clouds[b] for b in group], num, *args, None, None,
-            [viewpoints[b] for b in group])
+            [viewpoints[b] for b in group], [planes[b] for b in group])
     return grasps, scores
+
+
+def support_planes(planes, count: int) -> list:
+    """``count`` support planes, each (unit normal (3,), offset) or None, checked, from
+    ``planes`` (a list of them, or None: none)."""
+    if planes is None:
+        return [None] * count
+    if len(planes) != count:
+        raise ValueError(f"support_planes: expected one per cloud ({count}), got {len(planes)}")
+    out = []
+    for i, plane in enumerate(planes):
+        if plane is None:
+            out.append(None)
+            continue
+        normal, offset = np.asarray(plane[0], dtype=np.float64), float(plane[1])
+        length = np.linalg.norm(normal) if normal.shape == (3,) else 0.0
+        if not (np.isfinite(length) and length > 0 and np.isfinite(offset)):
+            raise ValueError(f"support plane {i}: expected (normal (3,), offset), finite, the "
+                             f"normal non-zero, got {plane!r}")
+        out.append((normal / length, offset / length))
+    return out
 
 
 def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: LangevinConfig,
                 translation_scale: float, gripper_sdf, gropt: GrOptConfig, critic,
                 seed: int, device, progress: bool, critic_guidance: float,
                 initial: np.ndarray | None = None, gropt_clouds: list[np.ndarray] | None = None,
-                keep: int | None = None, checks=None):
+                keep: int | None = None, checks=None, planes: list | None = None):
     """``count`` sampled grasps per cloud, unranked: (T_obj_grasp (B, K, 4, 4), final
     energies (B, K) (+ GrOpt's cost), the critic's -log P(success) (B, K) or None without a
     critic), K = ``keep`` where the sampler prunes (vsigd.sampling.langevin), else ``count``;
     ``initial`` (B, M, 4, 4) starts the sampler there instead (M grasps each);
     ``gropt_clouds``: the points GrOpt's costs see (default: the clouds); ``checks``: per
     cloud, the selection's feasibility of grasps (M, 4, 4) T_obj_grasp, by which the pruning
-    keeps feasible candidates first (None: by energy alone)."""
+    keeps feasible candidates first (None: by energy alone); ``planes``: per cloud, its support
+    plane (normal, offset) in its frame or None, for GrOpt's table cost."""
     rng = np.random.default_rng(seed)
     gropt_clouds = clouds if gropt_clouds is None else gropt_clouds
     generator = torch.Generator().manual_seed(seed)
@@ -200,7 +232,8 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
                                for c, n in zip(gropt_clouds, norms, strict=True)])
         points_ctr = torch.as_tensor(points_ctr, dtype=torch.float32, device=device)
         gropt_cost = GrOpt(gripper_sdf, gropt, translation_scale).to(device)
-        costs.append(lambda T: gropt_cost(T, points_ctr))
+        planes_ctr = _centred_planes(planes, norms, device)
+        costs.append(lambda T: gropt_cost(T, points_ctr, planes_ctr))
     final_cost = (lambda T: sum(c(T) for c in costs)) if costs else None
 
     prune_key = None
@@ -218,6 +251,16 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
     score = score.double().cpu().numpy()
     cost = -critic.log_prob(clouds, T) if critic is not None else None
     return T, score, cost
+
+
+def _centred_planes(planes, norms, device) -> torch.Tensor | None:
+    """(B, 4) the support planes in each cloud's centred frame (GrOpt's), None without any;
+    a cloud without one gets a plane far below it (a zero normal, a positive offset)."""
+    if planes is None or all(p is None for p in planes):
+        return None
+    rows = [[0.0, 0.0, 0.0, 1.0] if p is None else [*p[0], p[1] + float(p[0] @ n.center)]
+            for p, n in zip(planes, norms, strict=True)]
+    return torch.tensor(rows, dtype=torch.float32, device=device)
 
 
 def _object_frame(T_ctr_grasp: torch.Tensor, norms) -> np.ndarray:

@@ -5,6 +5,10 @@ gamma_1 = gamma_2 = 200).
   gripper SDF (Omega_G) at x seen from the grasp's frame. The paper writes a sum; a mean keeps
   gamma_1 independent of how many points the cloud has. Points outside the hand (d > 0) cost 0,
   so a clean grasp is never pushed off the object; inside, the cost grows exponentially.
+- Table (where the object stands on a known support plane): max(exp(-beta h) - 1, 0), h the
+  height above the plane of the hand's lowest point (palm, fingers and the closing region:
+  vsigd.geometry.gripper.hand_extreme_points): the collision cost's form, with the table as the
+  obstacle, so a candidate that reaches below the table is lifted off it instead of dropped.
 - Pinch: |c_bbox - c_pinch|^2, c_bbox the centre of the axis-aligned box (gripper frame) of the
   object points in and near the closing region, c_pinch the Panda's pinch centre: it centres
   the object between the pads and draws it to the pinch depth. 0 when no point is near.
@@ -54,9 +58,12 @@ class GrOptConfig:
     # grasps GrOpt refines on the ACRONYM validation views hold (docs/journal, "The far side
     # of a single view")
     far_side: bool = True
+    # with a support plane: the table cost's weight; the collision cost's until a tabletop
+    # evaluation chooses one
+    gamma_table: float = 200.0
 
     def __post_init__(self):
-        for name in ("beta", "gamma_collision", "gamma_pinch", "near_margin"):
+        for name in ("beta", "gamma_collision", "gamma_pinch", "near_margin", "gamma_table"):
             if getattr(self, name) < 0:
                 raise ValueError(f"gropt: {name} must be >= 0, got {getattr(self, name)}")
         for name in ("num_points", "nearest"):
@@ -65,7 +72,10 @@ class GrOptConfig:
 
 
 class GrOpt(nn.Module):
-    """Callable costs of grasps ``T`` (B, N, 4, 4) for centred object points (B, P, 3).
+    """Callable costs of grasps ``T`` (B, N, 4, 4) for centred object points (B, P, 3), and
+    optionally each object's support plane (B, 4): (normal, offset) in the centred frame,
+    metres, ``x @ normal + offset`` the height above it (an object without one: a zero normal
+    and a positive offset).
 
     ``gripper_sdf``: gripper-frame points (..., 3) in metres -> signed distance (...) in metres,
     e.g. a trained vsigd.nets.gripper_sdf.GripperSDFNet. The hand's boxes are buffers, so
@@ -84,7 +94,8 @@ class GrOpt(nn.Module):
         for name, value in (("parts_centre", parts.mean(axis=1)),
                             ("parts_half", (parts[:, 1] - parts[:, 0]) / 2),
                             ("near_lo", near_lo - m), ("near_hi", near_hi + m),
-                            ("pinch", gripper.PINCH_CENTRE)):
+                            ("pinch", gripper.PINCH_CENTRE),
+                            ("hand", gripper.hand_extreme_points())):
             self.register_buffer(name, torch.as_tensor(value, dtype=torch.float32))
 
     def _chosen(self, T: torch.Tensor, points: torch.Tensor) -> tuple:
@@ -106,7 +117,8 @@ class GrOpt(nn.Module):
             index = torch.cat([nearest, lowest, highest], dim=-1)
             return index, box <= 0, inside.any(dim=-2)
 
-    def costs(self, T: torch.Tensor, points: torch.Tensor) -> dict:
+    def costs(self, T: torch.Tensor, points: torch.Tensor,
+              planes: torch.Tensor | None = None) -> dict:
         index, in_part, any_inside = self._chosen(T, points)
         B, N, K = index.shape
         chosen = torch.gather(points[:, None].expand(B, N, -1, 3), 2,
@@ -121,9 +133,24 @@ class GrOpt(nn.Module):
         lo, hi = local[..., k + axes, axes], local[..., k + 3 + axes, axes]  # (B, N, 3)
         centre = torch.where(any_inside, (lo + hi) / 2, self.pinch)
         pinch = (((centre - self.pinch) * self.s) ** 2).sum(-1)
-        return {"collision": collision / points.shape[-2], "pinch": pinch}
+        out = {"collision": collision / points.shape[-2], "pinch": pinch}
+        if planes is not None:
+            out["table"] = self.table_cost(T, planes)
+        return out
 
-    def forward(self, T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        c = self.costs(T, points)
+    def table_cost(self, T: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
+        """(B, N) the table cost of grasps ``T`` (B, N, 4, 4) over support ``planes`` (B, 4)."""
+        normal, offset = planes[:, None, :3], planes[:, None, 3]  # (B, 1, 3), (B, 1)
+        # height of R p + t for each hand point p: p . (R^T n) + t . n + offset
+        tilted = (T[..., :3, :3] * normal[..., :, None]).sum(-2)  # (B, N, 3): R^T n
+        lowest = ((self.hand @ tilted.transpose(-1, -2)).amin(-2)  # (B, N)
+                  + (T[..., :3, 3] * normal).sum(-1) + offset)
+        # the exponent bounded: a candidate 25 cm under the table is not pushed to infinity
+        return torch.relu(torch.exp((-self.config.beta * self.s * lowest).clamp(max=20)) - 1)
+
+    def forward(self, T: torch.Tensor, points: torch.Tensor,
+                planes: torch.Tensor | None = None) -> torch.Tensor:
+        c = self.costs(T, points, planes)
         return (self.config.gamma_collision * c["collision"]
-                + self.config.gamma_pinch * c["pinch"])
+                + self.config.gamma_pinch * c["pinch"]
+                + (self.config.gamma_table * c["table"] if planes is not None else 0.0))

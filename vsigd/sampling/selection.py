@@ -4,8 +4,9 @@ The sampler draws ``oversample`` x the grasps asked for; each candidate is check
 observed point cloud (metres, the cloud's frame):
 
 - feasible: at most ``max_points_in_hand`` cloud points inside the open hand (palm or fingers:
-  the hand would start in collision with what is seen) and at least ``min_points_between`` in
-  the closing region (there is something to close on);
+  the hand would start in collision with what is seen), at least ``min_points_between`` in
+  the closing region (there is something to close on), and where the object stands on a known
+  support plane (a table), no part of the hand more than ``table_margin`` below it;
 - ranked: the feasible candidates by energy (lowest first), then the infeasible ones by energy,
   so exactly the number asked for always comes back; with a grasp critic, the critic orders
   the best ``critic_gate`` fraction of the candidates by energy and the rest follow in energy
@@ -38,6 +39,12 @@ from vsigd.geometry.hand_occupancy import points_inside_hand
 from vsigd.geometry.mirror_completion import mirror_far_side
 
 FAR_SIDES = ("mirror", "decoded")
+
+# A hand point may lie this far below a support plane before its grasp is infeasible: a table
+# seen by a depth camera is known to a few millimetres (1-3 mm of depth noise, a camera pose a
+# degree off tilts it by ~2 mm across a hand), and a grasp of an object's base must be free to
+# reach down to it.
+TABLE_MARGIN_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,8 @@ class SelectionConfig:
     # validation split's views: more hold, for twice the time (docs/journal, "More candidates
     # for a single view")
     view_oversample: int | None = 8
+    # with a support plane (a table): metres a hand point may reach below it (TABLE_MARGIN_M)
+    table_margin: float = TABLE_MARGIN_M
 
     def __post_init__(self):
         if isinstance(self.oversample, bool) or self.oversample < 1:
@@ -85,7 +94,7 @@ class SelectionConfig:
         if self.far_side not in FAR_SIDES:
             raise ValueError(f"selection: far_side must be one of {', '.join(FAR_SIDES)}, got "
                              f"{self.far_side!r}")
-        for name in ("max_points_in_hand", "min_points_between"):
+        for name in ("max_points_in_hand", "min_points_between", "table_margin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"selection: {name} must be >= 0, got {getattr(self, name)}")
         if not 0 < self.critic_gate <= 1:
@@ -135,12 +144,16 @@ def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None, config: SelectionC
 
 
 def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig,
-             far: np.ndarray | None = None) -> np.ndarray:
+             far: np.ndarray | None = None, plane=None) -> np.ndarray:
     """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``; with ``far``
-    (``far_side`` of a single-view cloud) also the mirror check of the far side."""
+    (``far_side`` of a single-view cloud) also the mirror check of the far side; with ``plane``
+    (normal (3,), offset: the support plane ``x @ normal + offset = 0`` in the cloud's frame,
+    the object on its positive side) also the hand's clearance of it."""
     cloud = np.asarray(cloud, dtype=np.float64)
     between = gripper.closing_region_counts(cloud, T_obj_grasp)
     ok = between >= config.min_points_between
+    if plane is not None and ok.any():
+        ok[ok] = gripper.lowest_heights(T_obj_grasp[ok], *plane) >= -config.table_margin
     if ok.any():
         ok[ok] = points_inside_hand(cloud, T_obj_grasp[ok]) <= config.max_points_in_hand
     if far is not None and config.mirror_tolerance is not None and ok.any():

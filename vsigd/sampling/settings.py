@@ -100,5 +100,8 @@ class GraspRequest:
     seed: int = 0
     viewpoints: list | None = None  # per cloud, the camera centre of a single view, or None
     collision_clouds: list | None = None  # per cloud, what the selection checks instead of it
+    # per cloud, the plane it stands on (a table) as (normal (3,), offset) in its frame, the
+    # object on the positive side of ``x @ normal + offset``, or None
+    support_planes: list | None = None
     initial: object = None  # (B, M, 4, 4) T_obj_grasp to start from instead of the prior
     progress: bool = False  # the sampler's progress bar
