@@ -277,8 +277,8 @@ class GraspGenerator:
         kept = clear[:num]
         dropped = (kept[-1] + 1 if len(kept) == num else len(grasps)) - len(kept)
         message = (f"{dropped} of the {len(grasps)} grasps sampled put the hand more than "
-                   f"{settings.selection.table_margin * 1000:g} mm below the table plane (a wrong camera pose, "
-                   "a wrong table, or a model that does not know this view); "
+                   f"{settings.selection.table_margin * 1000:g} mm below the table plane (a "
+                   "wrong camera pose, a wrong table, or a model that does not know this view); "
                    "table_clearance=False (--no-table-filter) keeps them")
         if not len(kept):
             raise ValueError(f"table: no grasp clears the table: {message}")
