@@ -69,7 +69,7 @@ from vsigd.sampling.grasp_sampler import sample_grasps
 from vsigd.sampling.selection import TABLE_MARGIN_M
 from vsigd.sampling.settings import CRITIC_GUIDANCE, GraspRequest, GraspSettings
 
-__all__ = ["CRITIC_GUIDANCE", "DepthGrasps", "GraspGenerator", "clears_table"]
+__all__ = ["CRITIC_GUIDANCE", "DepthGrasps", "GraspGenerator", "SceneGrasps", "clears_table"]
 
 # An encoder needs enough points to see a shape (vsigd.commands.reconstruct uses the same floor).
 MIN_POINTS = 32
@@ -98,6 +98,20 @@ class DepthGrasps:
     # the table as (normal, offset), camera frame: points @ normal + offset is the height above it
     table_plane: tuple[np.ndarray, float] | None = None
     table_dropped: int = 0  # grasps ranked above the last one returned, dropped under the table
+
+
+@dataclasses.dataclass
+class SceneGrasps:
+    """Grasps for the objects of a scene (``GraspGenerator.generate_for_scene``), best first
+    across the objects."""
+
+    grasps_camera: np.ndarray  # (N, 4, 4) T_camera_grasp, metres, OpenCV camera frame
+    grasps_world: np.ndarray | None  # (N, 4, 4) T_world_grasp; None without a camera pose
+    object_ids: np.ndarray  # (N,) the id of the object each grasp is for (objects.ids)
+    energies: np.ndarray  # (N,) the scores they are ranked by, as generate's
+    objects: object  # vsigd.data.scene_segmentation.SceneObjects: clouds (camera frame), ids,
+    # the table plane, the objects left out and why
+    scene_rejected: dict  # object id -> its sampled grasps the scene check dropped
 
 
 def clears_table(grasps_camera: np.ndarray, plane, margin: float = TABLE_MARGIN_M) -> np.ndarray:
@@ -145,7 +159,7 @@ class GraspGenerator:
 
     def generate(self, points, num: int = 100, settings: GraspSettings | None = None,
                  seed: int = 0, viewpoint=None, collision_points=None, energy_model=None,
-                 progress: bool = False, support_plane=None):
+                 progress: bool = False, support_plane=None, obstacle_points=None):
         """Sample ``num`` grasps for a cloud (P, 3) in metres, or for a list of clouds.
 
         Returns (grasps, scores): (num, 4, 4) T_obj_grasp in the cloud's frame and (num,)
@@ -169,6 +183,9 @@ class GraspGenerator:
         ``x @ normal + offset > 0``, or one per cloud, None for a cloud on no known table): the
         table the object stands on, which the selection keeps the hand above (up to
         ``selection.table_margin``) and GrOpt's table cost lifts candidates off.
+        ``obstacle_points`` (a cloud, or one per cloud, in the same frame; None for none): other
+        objects beside it, whose points the selection keeps out of the open hand and from
+        between the fingers (``generate_for_scene`` gives each object its neighbours).
         """
         single = not isinstance(points, list | tuple)
         clouds = [points] if single else list(points)
@@ -197,8 +214,15 @@ class GraspGenerator:
         planes = None
         if support_plane is not None:
             planes = [support_plane] if single else list(support_plane)
+        obstacles = None
+        if obstacle_points is not None:
+            given = [obstacle_points] if single else list(obstacle_points)
+            obstacles = [None if c is None or not len(c) else
+                         validate_point_cloud(c, f"obstacle points {i}", max_extent=float("inf"))
+                         for i, c in enumerate(given)]
         request = GraspRequest(clouds, int(num), settings or self.settings, seed, viewpoints,
-                               collision_clouds, support_planes=planes, progress=progress)
+                               collision_clouds, support_planes=planes,
+                               obstacle_clouds=obstacles, progress=progress)
         with evaluation_mode(self.task):
             grasps, energies = sample_grasps(
                 energy_model or self.task.conditioned_energy(averaged=True), request,
@@ -258,6 +282,49 @@ class GraspGenerator:
             plane if table_clearance else None, generate_kwargs)
         return DepthGrasps(invert(T_cloud_camera) @ grasps, None if pose is None else grasps,
                            energies, points, plane, dropped)
+
+    def generate_for_scene(self, depth, intrinsics, instances=None, depth_scale: float = 1.0,
+                           camera_pose=None, num: int = 20, scene_check: bool = True,
+                           pixel_convention: str = "opencv", **generate_kwargs) -> SceneGrasps:
+        """Sample up to ``num`` grasps for each object a depth camera sees on a table.
+
+        The objects are ``instances``' ids (an (H, W) integer mask, 0 for no object) or the
+        clusters standing on the table (vsigd.data.scene_segmentation; ``depth``,
+        ``intrinsics``, ``depth_scale``, ``camera_pose`` and ``pixel_convention`` as
+        ``generate_from_depth``). All objects are sampled in one batch, each with the table as
+        its support plane and the other objects' points as obstacles, so the selection ranks
+        the grasps that hit neither first; with ``scene_check`` the grasps that still do (the
+        table by more than ``selection.table_margin``, a neighbour's points in the open hand
+        or between the fingers) are dropped. The rest are ranked across the objects by their
+        scores. ``generate_kwargs`` go to ``generate`` (``seed`` also seeds the plane fit).
+        """
+        from vsigd.data.camera import camera_pose_matrix
+        from vsigd.data.scene_segmentation import scene_objects
+        from vsigd.sampling.selection import clear_of_scene
+
+        pose = None if camera_pose is None else camera_pose_matrix(camera_pose)
+        objects = scene_objects(depth, intrinsics, instances, pose, depth_scale,
+                                pixel_convention, seed=generate_kwargs.get("seed", 0))
+        T_cloud_camera = np.eye(4) if pose is None else pose
+        clouds = [transform_points(T_cloud_camera, c) for c in objects.clouds]
+        plane = (None if objects.table_plane is None
+                 else plane_in_frame(objects.table_plane, T_cloud_camera))
+        neighbours = [np.concatenate([c for j, c in enumerate(clouds) if j != i] or
+                                     [np.zeros((0, 3))]) for i in range(len(clouds))]
+        generate_kwargs.setdefault("viewpoint", [T_cloud_camera[:3, 3]] * len(clouds))
+        grasps, scores = self.generate(clouds, num, support_plane=[plane] * len(clouds),
+                                       obstacle_points=neighbours if scene_check else None,
+                                       **generate_kwargs)
+        margin = (generate_kwargs.get("settings") or self.settings).selection.table_margin
+        ok = np.stack([clear_of_scene(g, plane, n, margin) if scene_check else
+                       np.ones(len(g), dtype=bool)
+                       for g, n in zip(grasps, neighbours, strict=True)])
+        owner = np.broadcast_to(np.arange(len(clouds))[:, None], ok.shape)[ok]
+        order = np.argsort(scores[ok], kind="stable")
+        kept = grasps[ok][order]
+        return SceneGrasps(invert(T_cloud_camera) @ kept, None if pose is None else kept,
+                           np.asarray(objects.ids)[owner[order]], scores[ok][order], objects,
+                           {i: int((~o).sum()) for i, o in zip(objects.ids, ok, strict=True)})
 
     def _generate_clear(self, cloud, num: int, T_camera_cloud, plane, generate_kwargs):
         """``generate``'s best ``num`` grasps for ``cloud`` that clear the table ``plane``

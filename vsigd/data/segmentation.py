@@ -188,8 +188,9 @@ def cluster_radius(points: np.ndarray, seed: int = 0) -> float:
     return max(CLUSTER_RADIUS_FLOOR_M, CLUSTER_SPACING_FACTOR * spacing)
 
 
-def largest_cluster(points: np.ndarray, radius: float) -> np.ndarray:
-    """Bool mask of the largest set of points joined by steps shorter than ``radius``.
+def cluster_labels(points: np.ndarray, radius: float) -> np.ndarray:
+    """(P,) int labels of the sets of points joined by steps shorter than ``radius``, 0 the
+    largest set, 1 the next, ...
 
     Points are first pooled into voxels of radius / 2 (their centroids stand for them), which
     keeps the neighbour pairs few on dense clouds; voxel centroids closer than ``radius`` join.
@@ -209,7 +210,15 @@ def largest_cluster(points: np.ndarray, radius: float) -> np.ndarray:
                        shape=(len(centres), len(centres)))
     _, labels = connected_components(graph, directed=False)
     point_labels = labels[voxel]
-    return point_labels == np.argmax(np.bincount(point_labels))
+    by_size = np.argsort(-np.bincount(point_labels), kind="stable")
+    rank = np.empty_like(by_size)
+    rank[by_size] = np.arange(len(by_size))
+    return rank[point_labels]
+
+
+def largest_cluster(points: np.ndarray, radius: float) -> np.ndarray:
+    """Bool mask of the largest set of points joined by steps shorter than ``radius``."""
+    return cluster_labels(points, radius) == 0
 
 
 def above_margins(heights: np.ndarray, table: np.ndarray, depths: np.ndarray) -> np.ndarray:
@@ -235,10 +244,11 @@ def with_neighbours(points: np.ndarray, radius: float, count: int = MIN_NEIGHBOU
     return np.array([len(n) > count for n in tree.query_ball_point(points, radius)], dtype=bool)
 
 
-def table_top_object(points_cam: np.ndarray, camera_pose=None,
-                     seed: int = 0) -> tuple[np.ndarray, tuple[np.ndarray, float]]:
-    """The largest cluster standing on the dominant (with a pose: level) plane, camera frame,
-    and that plane (normal, offset)."""
+def objects_on_table(points_cam: np.ndarray, camera_pose=None,
+                     seed: int = 0) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, float]]:
+    """The points standing on the dominant (with a pose: level) plane, camera frame, their
+    Euclidean cluster labels (0 the largest cluster, 1 the next, ...) and that plane (normal,
+    offset)."""
     up = None if camera_pose is None else np.asarray(camera_pose)[2, :3]  # world z, camera frame
     plane = fit_plane(points_cam, seed=seed, up=up)
     fix = "give --mask (the object's pixels) or --crop (a box around it)"
@@ -254,8 +264,9 @@ def table_top_object(points_cam: np.ndarray, camera_pose=None,
     if not above.any():
         raise ValueError(f"segmentation: no point stands above the table plane by more than its "
                          f"depth noise ({margins.min() * 1000:.1f}-{margins.max() * 1000:.1f} mm "
-                         "over the image): the object is not in view, or flatter than the "
-                         f"noise; {fix}")
+                         "over the image): the object is not in view, flatter than the "
+                         "noise, or the plane is not a table's (with the table out of view, "
+                         f"the top of an object is taken for it); {fix}")
     candidates = points_cam[above]
     candidates = candidates[over_plane(candidates, normal, points_cam[table])]
     # the image's own spacing: the candidates' would grow with the specks among them
@@ -264,7 +275,15 @@ def table_top_object(points_cam: np.ndarray, camera_pose=None,
     if not len(candidates):
         raise ValueError("segmentation: points stand above the table plane, but none over the "
                          f"table's visible area in a group of more than {MIN_NEIGHBOURS}; {fix}")
-    return candidates[largest_cluster(candidates, radius)], (normal, offset)
+    return candidates, cluster_labels(candidates, radius), (normal, offset)
+
+
+def table_top_object(points_cam: np.ndarray, camera_pose=None,
+                     seed: int = 0) -> tuple[np.ndarray, tuple[np.ndarray, float]]:
+    """The largest cluster standing on the dominant (with a pose: level) plane, camera frame,
+    and that plane (normal, offset)."""
+    points, labels, plane = objects_on_table(points_cam, camera_pose, seed)
+    return points[labels == 0], plane
 
 
 def object_points(points_cam: np.ndarray, camera_pose=None, crop=None,

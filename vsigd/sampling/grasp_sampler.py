@@ -16,11 +16,16 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from vsigd.geometry import gripper
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
-from vsigd.sampling.selection import far_side, feasible, ranked_order, ranking_key
+from vsigd.sampling.selection import (
+    clear_of_scene,
+    far_side,
+    feasible,
+    ranked_order,
+    ranking_key,
+)
 from vsigd.sampling.settings import GraspRequest
 
 # each refill round's seed is the last one's plus this: its prior draw and Langevin noise are new
@@ -51,7 +56,9 @@ def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
     more, replace the guess. A view draws ``selection.view_oversample`` candidates per grasp
     (SelectionConfig.for_views). ``request.support_planes`` (B planes (normal, offset), each
     cloud's frame, or None): the table each object stands on, which the selection keeps the
-    hand above and, with GrOpt, its table cost lifts candidates off.
+    hand above and, with GrOpt, its table cost lifts candidates off. ``request.obstacle_clouds``
+    (B clouds or None, each cloud's frame): the other objects of a scene, whose points no grasp
+    the selection keeps may hold in the open hand or between the fingers.
     Returns (T_obj_grasp (B, num, 4, 4), scores (B, num)): scores are the final energies (plus
     GrOpt's cost with GrOpt), or minus the critic's log-probability with a critic; each
     object's grasps best first (feasible first with selection; with a critic, by the critic
@@ -67,12 +74,12 @@ def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
                    critic if settings.use_critic else None, request.seed, device,
                    request.progress, settings.critic_guidance if settings.use_critic else 0.0,
                    request.initial, request.collision_clouds, request.viewpoints,
-                   request.support_planes)
+                   request.support_planes, request.obstacle_clouds)
 
 
 def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, gropt,
             selection, critic, seed, device, progress, critic_guidance, initial,
-            collision_clouds, viewpoints, planes=None):
+            collision_clouds, viewpoints, planes=None, obstacles=None):
     """sample_grasps with the request and settings unpacked (a GrOpt ``gripper_sdf`` only where
     it refines, a ``critic`` only where it ranks)."""
     clouds = [np.asarray(c, dtype=np.float64) for c in clouds]
@@ -89,6 +96,11 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
         raise ValueError(f"viewpoints: expected one per cloud ({len(clouds)}), got "
                          f"{len(viewpoints)}")
     planes = support_planes(planes, len(clouds))
+    if obstacles is None:
+        obstacles = [None] * len(clouds)
+    elif len(obstacles) != len(clouds):
+        raise ValueError(f"obstacle_clouds: expected one per cloud ({len(clouds)}) or None, got "
+                         f"{len(obstacles)}")
     if initial is not None:
         initial = np.array(initial, dtype=np.float64)
         if initial.ndim != 4 or initial.shape[0] != len(clouds) or initial.shape[1] < num:
@@ -99,7 +111,8 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
         if not all(views):  # the views draw more candidates than the other clouds: apart
             args = (sampler, translation_scale, gripper_sdf, gropt, selection, critic, seed,
                     device, progress, critic_guidance)
-            return _views_apart(energy_model, clouds, num, viewpoints, planes, args)
+            return _views_apart(energy_model, clouds, num, viewpoints, planes, obstacles,
+                                args)
         selection = selection.for_views()
 
     # each view's far side, once: the selection checks it, GrOpt's costs may see it
@@ -114,7 +127,8 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     def draw(indices, count, round_seed, start=None):
         # with selection, the sampler's pruning keeps feasible candidates first, as the end does
         checks = None if selection.oversample == 1 or sampler.prune_sigma is None else [
-            lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i], planes[i])
+            lambda T_obj, i=i: feasible(checked[i], T_obj, selection, fars[i], planes[i],
+                                        obstacles[i])
             for i in indices]
         return _candidates(energy_model, [clouds[i] for i in indices], count, sampler,
                            translation_scale, gripper_sdf, gropt, critic, round_seed, device,
@@ -127,13 +141,12 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     candidates = [[t] for t in T]
     energies = [[e] for e in energy]
     costs = [[c] for c in cost] if cost is not None else None
-    if selection.oversample == 1:  # no selection: all feasible, but for a known table
-        ok = [np.ones(t.shape[0], bool) if pl is None else
-              gripper.lowest_heights(t, *pl) >= -selection.table_margin
-              for t, pl in zip(T, planes, strict=True)]
+    if selection.oversample == 1:  # no selection: all feasible, but for the table and neighbours
+        ok = [clear_of_scene(t, pl, ob, selection.table_margin)
+              for t, pl, ob in zip(T, planes, obstacles, strict=True)]
     else:
-        ok = [feasible(c, t, selection, f, pl)
-              for c, t, f, pl in zip(checked, T, fars, planes, strict=True)]
+        ok = [feasible(c, t, selection, f, pl, ob)
+              for c, t, f, pl, ob in zip(checked, T, fars, planes, obstacles, strict=True)]
     # refill: the clouds short of ``num`` feasible candidates draw as many again (doubling
     # what they have) until they have enough or reach ``max_oversample`` x ``num`` (counted
     # as drawn from the prior: with the sampler's pruning, fewer come back)
@@ -151,7 +164,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
             if costs is not None:
                 costs[b].append(cost_more[k])
             ok[b] = np.concatenate([ok[b], feasible(checked[b], T_more[k], selection,
-                                                    fars[b], planes[b])])
+                                                    fars[b], planes[b], obstacles[b])])
         drawn += count
     grasps, scores = [], []
     for b in range(len(clouds)):
@@ -163,7 +176,7 @@ def _sample(energy_model, clouds, num, sampler, translation_scale, gripper_sdf, 
     return np.stack(grasps), np.stack(scores)
 
 
-def _views_apart(energy_model, clouds, num, viewpoints, planes, args):
+def _views_apart(energy_model, clouds, num, viewpoints, planes, obstacles, args):
     """_sample for a batch of single views and other clouds: each group in one call, the
     results in the clouds' order."""
     grasps = np.empty((len(clouds), num, 4, 4))
@@ -172,7 +185,8 @@ def _views_apart(energy_model, clouds, num, viewpoints, planes, args):
         group = [b for b, v in enumerate(viewpoints) if (v is not None) == is_view]
         grasps[group], scores[group] = _sample(
             energy_model, [clouds[b] for b in group], num, *args, None, None,
-            [viewpoints[b] for b in group], [planes[b] for b in group])
+            [viewpoints[b] for b in group], [planes[b] for b in group],
+            [obstacles[b] for b in group])
     return grasps, scores
 
 

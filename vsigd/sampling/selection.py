@@ -5,8 +5,10 @@ observed point cloud (metres, the cloud's frame):
 
 - feasible: at most ``max_points_in_hand`` cloud points inside the open hand (palm or fingers:
   the hand would start in collision with what is seen), at least ``min_points_between`` in
-  the closing region (there is something to close on), and where the object stands on a known
-  support plane (a table), no part of the hand more than ``table_margin`` below it;
+  the closing region (there is something to close on), where the object stands on a known
+  support plane (a table), no part of the hand more than ``table_margin`` below it, and where
+  other objects stand beside it (a scene), none of their points in the open hand or between
+  the fingers (``clear_of``: the hand would hit a neighbour, or close on two things);
 - ranked: the feasible candidates by energy (lowest first), then the infeasible ones by energy,
   so exactly the number asked for always comes back; with a grasp critic, the critic orders
   the best ``critic_gate`` fraction of the candidates by energy and the rest follow in energy
@@ -144,20 +146,46 @@ def far_side(cloud: np.ndarray, viewpoint: np.ndarray | None, config: SelectionC
 
 
 def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig,
-             far: np.ndarray | None = None, plane=None) -> np.ndarray:
+             far: np.ndarray | None = None, plane=None,
+             obstacles: np.ndarray | None = None) -> np.ndarray:
     """(N,) bool: the grasps (N, 4, 4) that pass the cloud checks of ``config``; with ``far``
     (``far_side`` of a single-view cloud) also the mirror check of the far side; with ``plane``
     (normal (3,), offset: the support plane ``x @ normal + offset = 0`` in the cloud's frame,
-    the object on its positive side) also the hand's clearance of it."""
+    the object on its positive side) also the hand's clearance of it; with ``obstacles`` (M, 3)
+    (other objects' points, the cloud's frame) also ``clear_of`` them."""
     cloud = np.asarray(cloud, dtype=np.float64)
     between = gripper.closing_region_counts(cloud, T_obj_grasp)
     ok = between >= config.min_points_between
     if plane is not None and ok.any():
         ok[ok] = gripper.lowest_heights(T_obj_grasp[ok], *plane) >= -config.table_margin
+    if obstacles is not None and len(obstacles) and ok.any():
+        ok[ok] = clear_of(obstacles, T_obj_grasp[ok])
     if ok.any():
         ok[ok] = points_inside_hand(cloud, T_obj_grasp[ok]) <= config.max_points_in_hand
     if far is not None and config.mirror_tolerance is not None and ok.any():
         ok[ok] = points_inside_hand(far, T_obj_grasp[ok]) <= config.mirror_tolerance * len(far)
+    return ok
+
+
+def clear_of(obstacles: np.ndarray, T_obj_grasp: np.ndarray) -> np.ndarray:
+    """(N,) bool: the grasps (N, 4, 4) with none of the ``obstacles`` points (M, 3) inside the
+    open hand or between its fingers."""
+    obstacles = np.asarray(obstacles, dtype=np.float64)
+    ok = gripper.closing_region_counts(obstacles, T_obj_grasp) == 0
+    if ok.any():
+        ok[ok] = points_inside_hand(obstacles, T_obj_grasp[ok]) == 0
+    return ok
+
+
+def clear_of_scene(T_obj_grasp: np.ndarray, plane=None, obstacles: np.ndarray | None = None,
+                   table_margin: float = TABLE_MARGIN_M) -> np.ndarray:
+    """(N,) bool: the grasps (N, 4, 4) clear of the support ``plane`` (within ``table_margin``)
+    and of the ``obstacles`` points (``clear_of``), where given: the scene check."""
+    ok = np.ones(len(T_obj_grasp), dtype=bool)
+    if plane is not None:
+        ok &= gripper.lowest_heights(T_obj_grasp, *plane) >= -table_margin
+    if obstacles is not None and len(obstacles) and ok.any():
+        ok[ok] = clear_of(obstacles, T_obj_grasp[ok])
     return ok
 
 

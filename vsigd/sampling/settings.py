@@ -103,5 +103,8 @@ class GraspRequest:
     # per cloud, the plane it stands on (a table) as (normal (3,), offset) in its frame, the
     # object on the positive side of ``x @ normal + offset``, or None
     support_planes: list | None = None
+    # per cloud, other objects' points beside it (M, 3) in its frame, which no grasp may enclose
+    # or hit (a scene), or None
+    obstacle_clouds: list | None = None
     initial: object = None  # (B, M, 4, 4) T_obj_grasp to start from instead of the prior
     progress: bool = False  # the sampler's progress bar
