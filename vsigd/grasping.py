@@ -300,18 +300,44 @@ class GraspGenerator:
         """
         from vsigd.data.camera import camera_pose_matrix
         from vsigd.data.scene_segmentation import scene_objects
-        from vsigd.sampling.selection import clear_of_scene
 
         pose = None if camera_pose is None else camera_pose_matrix(camera_pose)
         objects = scene_objects(depth, intrinsics, instances, pose, depth_scale,
                                 pixel_convention, seed=generate_kwargs.get("seed", 0))
         T_cloud_camera = np.eye(4) if pose is None else pose
+        # one camera's views: the selection mirrors each object's far side from its centre
+        generate_kwargs.setdefault("viewpoint", [T_cloud_camera[:3, 3]] * len(objects.clouds))
+        return self._grasps_for_objects(objects, T_cloud_camera, pose is not None, num,
+                                        scene_check, generate_kwargs)
+
+    def generate_for_scene_cloud(self, points, num: int = 20, scene_check: bool = True,
+                                 **generate_kwargs) -> SceneGrasps:
+        """``generate_for_scene`` for a scene cloud (P, 3) in a z-up world frame, metres: the
+        objects are the clusters standing on its table. ``grasps_camera`` and
+        ``grasps_world`` are both in the cloud's frame; give ``viewpoint`` (the camera centre,
+        or one per object) for the mirror check of a single view."""
+        from vsigd.data.scene_segmentation import cloud_scene_objects
+
+        points = validate_point_cloud(points, "scene cloud", min_points=MIN_POINTS,
+                                      max_extent=float("inf"))
+        objects = cloud_scene_objects(points, np.eye(4), seed=generate_kwargs.get("seed", 0))
+        viewpoint = generate_kwargs.get("viewpoint")
+        if viewpoint is not None and np.ndim(viewpoint) == 1:
+            generate_kwargs["viewpoint"] = [viewpoint] * len(objects.clouds)
+        return self._grasps_for_objects(objects, np.eye(4), True, num, scene_check,
+                                        generate_kwargs)
+
+    def _grasps_for_objects(self, objects, T_cloud_camera, world: bool, num: int,
+                            scene_check: bool, generate_kwargs) -> SceneGrasps:
+        """generate_for_scene's sampling, check and ranking for the SceneObjects ``objects``
+        (camera frame), sampled in the frame of ``T_cloud_camera``."""
+        from vsigd.sampling.selection import clear_of_scene
+
         clouds = [transform_points(T_cloud_camera, c) for c in objects.clouds]
         plane = (None if objects.table_plane is None
                  else plane_in_frame(objects.table_plane, T_cloud_camera))
         neighbours = [np.concatenate([c for j, c in enumerate(clouds) if j != i] or
                                      [np.zeros((0, 3))]) for i in range(len(clouds))]
-        generate_kwargs.setdefault("viewpoint", [T_cloud_camera[:3, 3]] * len(clouds))
         grasps, scores = self.generate(clouds, num, support_plane=[plane] * len(clouds),
                                        obstacle_points=neighbours if scene_check else None,
                                        **generate_kwargs)
@@ -322,7 +348,7 @@ class GraspGenerator:
         owner = np.broadcast_to(np.arange(len(clouds))[:, None], ok.shape)[ok]
         order = np.argsort(scores[ok], kind="stable")
         kept = grasps[ok][order]
-        return SceneGrasps(invert(T_cloud_camera) @ kept, None if pose is None else kept,
+        return SceneGrasps(invert(T_cloud_camera) @ kept, kept if world else None,
                            np.asarray(objects.ids)[owner[order]], scores[ok][order], objects,
                            {i: int((~o).sum()) for i, o in zip(objects.ids, ok, strict=True)})
 

@@ -54,12 +54,22 @@ def scene_objects(depth, intrinsics, instances=None, camera_pose=None, depth_sca
     points = depth_to_points(depth, intrinsics, depth_scale=depth_scale,
                              convention=pixel_convention)
     if instances is None:
-        found, labels, plane = objects_on_table(points, camera_pose, seed)
-        ids = np.unique(labels)
-        objects = {int(i) + 1: found[labels == i] for i in ids}
-    else:
-        objects, plane = _masked_objects(depth, intrinsics, instances, points, camera_pose,
-                                         depth_scale, pixel_convention, seed)
+        return cloud_scene_objects(points, camera_pose, seed)
+    objects, plane = _masked_objects(depth, intrinsics, instances, points, camera_pose,
+                                     depth_scale, pixel_convention, seed)
+    return _served(objects, plane)
+
+
+def cloud_scene_objects(points: np.ndarray, camera_pose=None, seed: int = 0) -> SceneObjects:
+    """The objects standing on the table of a scene cloud (Euclidean clusters): a camera's
+    points (camera frame, ``camera_pose`` its T_world_camera), or a z-up world's points with
+    ``camera_pose`` the identity."""
+    found, labels, plane = objects_on_table(points, camera_pose, seed)
+    return _served({int(i) + 1: found[labels == i] for i in np.unique(labels)}, plane)
+
+
+def _served(objects: dict, plane) -> SceneObjects:
+    """SceneObjects of the objects {id: cloud} that can be served, the others skipped."""
     clouds, kept, skipped = [], [], {}
     for object_id, cloud in objects.items():
         why = unservable(cloud)

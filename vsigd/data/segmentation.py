@@ -109,9 +109,10 @@ def fit_plane(points: np.ndarray, threshold: float = PLANE_THRESHOLD_M,
     """The dominant plane of ``points`` by RANSAC, refined by least squares on its inliers.
 
     Returns (normal, offset, inliers): the plane is ``points @ normal + offset == 0``, the
-    normal turned towards the origin (the camera), ``inliers`` a bool mask of the points within
-    ``threshold``. ``up``: planes whose normal is more than ``max_tilt_deg`` from it are not
-    considered. Returns None when no plane holds MIN_PLANE_FRACTION of the points.
+    normal turned along ``up`` when given, else towards the origin (the camera), ``inliers`` a
+    bool mask of the points within ``threshold``. ``up``: planes whose normal is more than
+    ``max_tilt_deg`` from it are not considered. Returns None when no plane holds
+    MIN_PLANE_FRACTION of the points.
     """
     rng = np.random.default_rng(seed)
     if len(points) < 3:
@@ -150,7 +151,9 @@ def fit_plane(points: np.ndarray, threshold: float = PLANE_THRESHOLD_M,
             normal = normal if normal @ refined > 0 else -normal
             offset = -float(centre @ normal)
             inliers = np.abs(points @ normal + offset) < threshold
-    if offset < 0:  # the camera (the origin) on the positive side
+    # the positive side: up where it is known (a world cloud's origin may lie under the table),
+    # else the camera's (the origin's)
+    if (normal @ up < 0) if up is not None else (offset < 0):
         normal, offset = -normal, -offset
     if inliers.mean() < MIN_PLANE_FRACTION:
         return None
