@@ -124,3 +124,43 @@ def test_bad_scenes_get_a_message_that_names_them(two_boxes):
     instances[0, 0] = 3  # one pixel: too few points for the model
     found = scene_objects(depth, intrinsics(), instances, camera_pose=T_WORLD_CAMERA)
     assert found.ids == [1, 2] and "fewer than the 32 the model needs" in found.skipped[3]
+
+
+def test_the_grasp_command_writes_grasps_per_object_of_a_scene(tiny_grasp_ebm_ckpt, two_boxes,
+                                                              tmp_path, capsys):
+    import json
+
+    from PIL import Image
+
+    from vsigd.cli import main
+
+    depth, owner = two_boxes
+    Image.fromarray(np.round(depth * 1000).astype(np.uint16)).save(tmp_path / "depth.png")
+    Image.fromarray(np.where(owner <= 1, owner + 1, 0).astype(np.uint8)).save(
+        tmp_path / "instances.png")
+    np.save(tmp_path / "pose.npy", T_WORLD_CAMERA)
+    k = intrinsics()
+    common = ["grasp", "--ckpt", str(tiny_grasp_ebm_ckpt), "--depth", str(tmp_path / "depth.png"),
+              "--intrinsics", f"{k[0, 0]},{k[1, 1]},{k[0, 2]},{k[1, 2]}",
+              "--camera-pose", str(tmp_path / "pose.npy"), "--num-grasps", "4", "--scene"]
+    for extra, segmentation in (([], "table plane"),
+                                (["--instances", str(tmp_path / "instances.png")], "instances")):
+        out = tmp_path / f"{segmentation.replace(' ', '_')}.npz"
+        assert main([*common, *extra, "--out", str(out)]) == 0
+        with np.load(out) as data:
+            ids, grasps, points = data["object_ids"], data["grasps_world"], data["points"]
+            point_ids = data["point_ids"]
+            config = json.loads(str(data["config"]))
+        assert len(ids) == len(grasps) and set(ids.tolist()) <= {1, 2}
+        assert config["segmentation"] == segmentation
+        assert set(config["scene"]["objects"]) == {"1", "2"}
+        # each grasp clear of the other object's points and of the table
+        world = transform_points(T_WORLD_CAMERA, points)
+        for i in (1, 2):
+            assert clear_of_scene(grasps[ids == i], ([0, 0, 1.0], 0.0), world[point_ids != i],
+                                  0.005 + 2e-3).all()
+        assert "2 objects" in capsys.readouterr().out
+    # a scene with --mask is refused, naming what --scene takes instead
+    assert main([*common, "--mask", str(tmp_path / "instances.png"),
+                 "--out", str(tmp_path / "x.npz")]) == 1
+    assert "--scene finds every object itself (or takes --instances)" in capsys.readouterr().err

@@ -106,9 +106,21 @@ def build_parser() -> cl.CommandParser:
     depth.add_argument("--crop", default=None, metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
                        help="keep the points inside this box, metres (world frame with "
                             "--camera-pose, else camera frame)")
+    depth.add_argument("--instances", default=None,
+                       help="with --scene: an instance mask (single-channel PNG or .npy of the "
+                            "depth image's size, one integer id per object, 0 elsewhere) "
+                            "instead of clustering the points on the table")
     cl.flag(depth, "table-filter", True,
             "drop grasps whose hand reaches below the table plane and sample more in their "
             "place (--no-table-filter keeps them)")
+    scene = p.add_argument_group("scenes of several objects")
+    cl.flag(scene, "scene", False,
+            "grasps for every object on the table, not the largest only (--num-grasps each), "
+            "checked against the table and the other objects and ranked across them; of a "
+            "--depth image, or of a --pointcloud of a scene in a z-up world frame")
+    cl.flag(scene, "scene-check", True,
+            "with --scene: drop grasps that reach below the table or hold another object's "
+            "points in the open hand or between the fingers")
     expert = p.add_argument_group("more inputs")
     expert.add_argument("--collision-cloud", default=None, metavar="CLOUD",
                         help="points the selection checks the open hand against instead of the "
@@ -139,7 +151,7 @@ def _simulate(mesh_path, grasps, mass, friction):
     return np.asarray(result.success, dtype=bool), np.asarray(result.reason, dtype=str)
 
 
-DEPTH_OPTIONS = ("intrinsics", "mask", "depth_scale", "camera_pose", "crop")
+DEPTH_OPTIONS = ("intrinsics", "mask", "depth_scale", "camera_pose", "crop", "instances")
 
 
 def input_error(args) -> str | None:
@@ -157,6 +169,11 @@ def input_error(args) -> str | None:
     given += [] if args.pixel_convention == "opencv" else ["--pixel-convention"]
     if args.pointcloud and given:
         return f"{', '.join(given)} apply to --depth only; a --pointcloud is used as it is"
+    if args.instances and not (args.scene and args.depth):
+        return "--instances goes with --scene and --depth (the mask's pixels are the image's)"
+    if args.scene and (args.mask or args.crop or args.collision_cloud):
+        return ("--scene finds every object itself (or takes --instances): --mask, --crop and "
+                "--collision-cloud are for one object")
     if args.depth and args.viewpoint is not None:
         return ("--viewpoint applies to --pointcloud only: a depth image's viewpoint is its "
                 "camera's centre, taken from --camera-pose")
@@ -200,24 +217,65 @@ def generate_from_depth(generator, inputs: dict, args, extra: dict | None = None
     return result
 
 
-def depth_config(args, inputs: dict, result) -> dict:
-    """The depth options as used, and the table the grasps were kept clear of, for the output's
-    config."""
-    segmentation = ("mask" if args.mask else "crop" if args.crop else "table plane")
-    plane = None if result.table_plane is None else {
-        "normal": np.asarray(result.table_plane[0]).tolist(),
-        "offset": float(result.table_plane[1])}
+def depth_config(args, inputs: dict, table_plane, table_dropped: int) -> dict:
+    """The depth options as used, and the table the grasps were kept clear of (camera frame)
+    and how many were dropped under it, for the output's config."""
+    segmentation = ("instances" if args.instances else "mask" if args.mask else
+                    "crop" if args.crop else "table plane")
+    plane = None if table_plane is None else {
+        "normal": np.asarray(table_plane[0]).tolist(), "offset": float(table_plane[1])}
     return {"depth": args.depth, "intrinsics": inputs["intrinsics"].tolist(),
             "pixel_convention": args.pixel_convention,  # the given one's; intrinsics: OpenCV
             "table_filter": args.table_filter, "table_plane": plane,
-            "table_dropped": result.table_dropped,
+            "table_dropped": table_dropped,
             "mask": args.mask, "depth_scale": inputs["depth_scale"],
             "depth_scale_auto": args.depth_scale is None, "camera_pose": args.camera_pose,
             "T_world_camera": None if inputs["camera_pose"] is None
             else inputs["camera_pose"].tolist(),
             "crop": None if inputs["crop"] is None else inputs["crop"].ravel().tolist(),
+            "instances": args.instances,
             "segmentation": segmentation + (" + crop" if args.mask and args.crop else ""),
             "frame": "world" if args.camera_pose else "camera"}
+
+
+def generate_for_scene(generator, inputs: dict | None, points, args, extra: dict):
+    """generator.generate_for_scene of the depth image (``inputs``), else
+    generate_for_scene_cloud of the cloud ``points``."""
+    common = {"num": args.num_grasps, "seed": args.seed, "progress": args.progress,
+              "scene_check": args.scene_check, **extra}
+    if inputs is None:
+        return generator.generate_for_scene_cloud(points, **common)
+    from vsigd.data.camera import load_instances
+
+    return generator.generate_for_scene(
+        inputs["depth"], inputs["intrinsics"], depth_scale=inputs["depth_scale"],
+        camera_pose=inputs["camera_pose"],
+        instances=load_instances(args.instances) if args.instances else None, **common)
+
+
+def scene_outputs(result) -> dict:
+    """The arrays of a scene's grasp file: the grasps (camera frame, or the cloud's), by object
+    (``object_ids``), and the objects' points (``points``, the same frame; ``point_ids``)."""
+    out = {"grasps": result.grasps_camera, "energies": result.energies,
+           "object_ids": result.object_ids,
+           "points": np.concatenate(result.objects.clouds),
+           "point_ids": np.concatenate([np.full(len(c), i) for i, c in
+                                        zip(result.objects.ids, result.objects.clouds,
+                                            strict=True)])}
+    if result.grasps_world is not None:
+        out["grasps_world"] = result.grasps_world
+    return out
+
+
+def scene_config(result, checked: bool) -> dict:
+    """What the output's config says of a scene: the objects served (their points and grasps),
+    those left out and why, and what the scene check dropped."""
+    ids = result.object_ids.tolist()
+    return {"objects": {str(i): {"points": len(c), "grasps": ids.count(i),
+                                 "dropped_by_scene_check": result.scene_rejected[i]}
+                        for i, c in zip(result.objects.ids, result.objects.clouds, strict=True)},
+            "skipped": {str(i): why for i, why in result.objects.skipped.items()},
+            "scene_check": checked}
 
 
 def main(argv=None) -> int:
@@ -260,7 +318,11 @@ def main(argv=None) -> int:
         generator = GraspGenerator.from_checkpoint(
             args.ckpt, args.gripper_sdf if refine else None, critic=args.critic,
             device=args.device, overrides={**cl.sampling_overrides(args), "gropt.enabled": refine})
-        if inputs is None:
+        if args.scene:
+            result = generate_for_scene(generator, inputs, points, args, extra)
+            out = scene_outputs(result)
+            grasps, energies = out["grasps"], out["energies"]
+        elif inputs is None:
             grasps, energies = generator.generate(points, args.num_grasps, seed=args.seed,
                                                   progress=args.progress, **extra)
             out = {"grasps": grasps, "energies": energies}
@@ -283,13 +345,19 @@ def main(argv=None) -> int:
               "seed": args.seed, "mesh": args.mesh, "collision_cloud": args.collision_cloud,
               "viewpoint": None if viewpoint is None else viewpoint.tolist(),
               "mirror": args.mirror, "settings": generator.settings.to_dict()}
+    if args.scene:
+        config["scene"] = scene_config(result, args.scene_check)
     if inputs is not None:
-        config.update(depth_config(args, inputs, result))
+        plane = result.objects.table_plane if args.scene else result.table_plane
+        config.update(depth_config(args, inputs, plane,
+                                   0 if args.scene else result.table_dropped))
     out["config"] = np.array(json.dumps(config))
     with atomic_path(args.out, suffix=".npz") as tmp:
         np.savez(tmp, **out)
     cl.save_config(parser, args, Path(args.out).with_suffix(".config.yaml"))
-    if args.critic:
+    if not len(grasps):
+        line = f"wrote {args.out}: no grasp"
+    elif args.critic:
         line = (f"wrote {args.out}: {len(grasps)} grasps, critic success probability "
                 f"{out['success_prob'].max():.2f} to {out['success_prob'].min():.2f}")
     else:
@@ -297,6 +365,12 @@ def main(argv=None) -> int:
                 f"{energies[-1]:.3g}")
     if "success" in out:
         line += f", simulated success rate {out['success'].mean():.2f}"
+    if args.scene:
+        scene = config["scene"]
+        line += (f"; {len(scene['objects'])} objects ("
+                 + ", ".join(f"{i}: {o['grasps']}" for i, o in scene["objects"].items()) + ")")
+        for i, why in scene["skipped"].items():
+            print(f"warning: object {i} left out: {why}", file=sys.stderr)
     print(line)
     if args.view or args.render:
         from vsigd.plots.grasp_files import write_views

@@ -254,6 +254,18 @@ def load_mask(path) -> np.ndarray:
     return mask.astype(bool)
 
 
+def load_instances(path) -> np.ndarray:
+    """(H, W) integer object ids, 0 for no object, of an instance mask: a single-channel PNG
+    (8 or 16 bit) or an integer .npy."""
+    path = Path(path)
+    ids = _read_image(path, "instance mask")
+    if ids.ndim != 2 or not np.issubdtype(ids.dtype, np.integer):
+        raise ValueError(f"instance mask {path}: expected an (H, W) image of integer ids (a "
+                         f"single-channel 8- or 16-bit PNG or an integer .npy), got shape "
+                         f"{ids.shape} of {ids.dtype}")
+    return ids
+
+
 def load_camera_pose(path) -> np.ndarray:
     """The 4 x 4 rigid ``T_world_camera`` in a .npy, .txt or .json file; raises when the file
     holds anything else (a scaled, sheared or projective matrix)."""
