@@ -91,6 +91,28 @@ def test_page_colours_by_outcome_and_names_the_failure(box, tmp_path):
     assert {h.legendgroup for h in hands} == {"held", "lost"}
 
 
+def test_a_scene_is_coloured_by_object(box, tmp_path):
+    _, points = box
+    # two objects: the box and the box moved 10 cm; grasps of one, then the other
+    cloud = np.concatenate([points, points + [0.1, 0, 0]])
+    point_ids = np.repeat([1, 2], len(points))
+    scene = GraspScene(cloud, random_grasps(4), scores=np.arange(4.0),
+                       object_ids=np.array([2, 1, 1, 2]), point_ids=point_ids)
+    assert scene.colour_by == "object"
+    figure = scene_figure(scene, max_points=len(cloud))
+    hands = [h.line.color for h in hand_traces(figure)]
+    assert hands[0] == hands[3] != hands[1] == hands[2]
+    cloud_trace = next(tr for tr in figure.data if tr.mode == "markers")
+    dots = list(cloud_trace.marker.color)
+    # each object's points in the colour of its grasps
+    assert set(dots[:len(points)]) == {hands[1]} and set(dots[len(points):]) == {hands[0]}
+    assert [e["label"] for e in scene.legend()["entries"]] == ["object 1 (2)", "object 2 (2)"]
+    assert scene.top(2).object_ids.tolist() == [2, 1]
+    with pytest.raises(ValueError, match="point_ids has 3 entries for 10000 points"):
+        GraspScene(cloud, random_grasps(4), point_ids=[1, 2, 3])
+    assert render_scene(scene, tmp_path / "scene.png").is_file()
+
+
 def test_mismatched_arrays_are_named():
     with pytest.raises(ValueError, match="success has 2 entries for 3 grasps"):
         GraspScene(np.zeros((10, 3)), random_grasps(3), success=[True, False])

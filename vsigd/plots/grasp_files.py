@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-PER_GRASP = ("energies", "success", "reason")  # arrays of a grasp file with one entry per grasp
+# arrays of a grasp file with one entry per grasp
+PER_GRASP = ("energies", "success", "reason", "object_ids")
 
 
 def load_grasp_file(path) -> dict:
@@ -76,7 +77,8 @@ def grasp_scene(grasp_file, points=None, mesh=None, top: int | None = None):
             points = points @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
     scene = GraspScene(points, grasps, scores=arrays.get("energies"),
                        success=arrays.get("success"), reason=arrays.get("reason"), mesh=mesh,
-                       title=Path(grasp_file).name)
+                       title=Path(grasp_file).name, object_ids=arrays.get("object_ids"),
+                       point_ids=arrays.get("point_ids") if from_file else None)
     return scene.top(top)
 
 

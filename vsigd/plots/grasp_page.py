@@ -43,6 +43,8 @@ def _hover(scene: GraspScene, i: int) -> str:
 
 def _hand_group(scene: GraspScene, i: int) -> str:
     """The legend group of grasp ``i``: its outcome, or all grasps in one."""
+    if scene.colour_by == "object":
+        return "object"
     if scene.success is None:
         return "grasps"
     return "held" if scene.success[i] else "lost"
@@ -62,17 +64,20 @@ def scene_figure(scene: GraspScene, max_points: int = MAX_POINTS, max_faces: int
                                 k=f[:, 2], color=MESH_COLOUR, opacity=0.6, name="mesh",
                                 hoverinfo="skip", showlegend=True, flatshading=False,
                                 lighting={"ambient": 0.5, "diffuse": 0.8, "specular": 0.2}))
-    points = scene.sample_points(max_points)
+    shown = scene.sample_indices(max_points)
+    points, by_object = scene.points[shown], scene.point_colours(shown)
     if len(points):
+        colour = CLOUD_COLOUR if by_object is None else [mcolors.to_hex(c) for c in by_object]
         traces.append(go.Scatter3d(x=points[:, 0], y=points[:, 1], z=points[:, 2],
                                    mode="markers", name=f"cloud ({len(scene.points)} points)",
-                                   marker={"size": 1.6, "color": CLOUD_COLOUR},
-                                   hoverinfo="skip"))
+                                   marker={"size": 1.6, "color": colour}, hoverinfo="skip"))
     n = len(scene.grasps)
     segments = gripper_segments(scene.grasps).reshape(n, len(MARKER_SEGMENTS), 2, 3)
     colours = scene.colours()
     # each group's legend label: "held (12)", "lost (3)"; else "grasps (N)"
     legend = {e["label"].split(" ")[0]: e["label"] for e in scene.legend().get("entries", [])}
+    if scene.colour_by == "object":  # one legend entry for all objects' hands
+        legend = {"object": f"grasps of {len(set(scene.object_ids.tolist()))} objects ({n})"}
     shown = set()
     for i in range(n):
         xyz = np.full((len(MARKER_SEGMENTS) * 3, 3), np.nan)  # NaN rows break the line

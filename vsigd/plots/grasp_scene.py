@@ -1,5 +1,6 @@
 """A point cloud with grasps on it, coloured for display: by simulated outcome when known
-(green held, red lost), else by score (lower is better, the generator's energy). The 3D page
+(green held, red lost), else for a scene of several objects by object (its points and its
+grasps in one colour), else by score (lower is better, the generator's energy). The 3D page
 (vsigd.plots.grasp_page), the PNG render below and the evaluation report all draw one.
 """
 
@@ -24,6 +25,7 @@ RENDER_VIEWS = ((25, -60), (25, 30), (80, -90))  # (elevation, azimuth) deg: two
 VIEW_SIZE = (3.6, 3.8)  # inches per view (width, height); 0.4 in below for the legend
 RENDER_ZOOM = 1.6  # mplot3d leaves a wide margin round a cube of axes; no axes are drawn here
 RENDER_POINTS = 3000  # cloud points in the PNG: a shape reads fine, the file stays small
+OBJECT_COLORMAP = "tab10"  # a scene's objects: ten distinct colours, then they repeat
 
 
 @dataclass
@@ -31,7 +33,8 @@ class GraspScene:
     """``points`` (P, 3) the cloud (P may be 0), ``grasps`` (N, 4, 4) T_obj_grasp best first;
     optional per-grasp ``scores`` (lower is better), ``success`` (bool) and ``reason`` (the
     simulator's verdict); ``mesh`` a trimesh.Trimesh or None; ``indices`` each grasp's number
-    in its source (kept by ``top``)."""
+    in its source (kept by ``top``); for a scene, ``object_ids`` (N,) the object each grasp is
+    for and ``point_ids`` (P,) the object each point belongs to."""
 
     points: np.ndarray
     grasps: np.ndarray
@@ -42,6 +45,8 @@ class GraspScene:
     title: str = "grasps"
     score_name: str = "energy"
     indices: np.ndarray | None = None
+    object_ids: np.ndarray | None = None
+    point_ids: np.ndarray | None = None
 
     def __post_init__(self):
         points = np.asarray(self.points, dtype=np.float64)
@@ -57,7 +62,12 @@ class GraspScene:
         n = len(self.grasps)
         if self.indices is None:
             self.indices = np.arange(n)
-        for name in ("scores", "success", "reason", "indices"):
+        if self.point_ids is not None:
+            self.point_ids = np.asarray(self.point_ids).reshape(-1)
+            if len(self.point_ids) != len(self.points):
+                raise ValueError(f"{self.title}: point_ids has {len(self.point_ids)} entries for "
+                                 f"{len(self.points)} points")
+        for name in ("scores", "success", "reason", "indices", "object_ids"):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -77,14 +87,21 @@ class GraspScene:
             raise ValueError(f"top: expected a positive number of grasps, got {k}")
         cut = {n: None if v is None else v[:k] for n, v in (
             ("grasps", self.grasps), ("scores", self.scores), ("success", self.success),
-            ("reason", self.reason), ("indices", self.indices))}
+            ("reason", self.reason), ("indices", self.indices),
+            ("object_ids", self.object_ids))}
         return replace(self, **cut)
 
     @property
     def colour_by(self) -> str:
         if self.success is not None:
             return "outcome"
+        if self.object_ids is not None:
+            return "object"
         return "score" if self.scores is not None else "none"
+
+    def object_colour(self, object_id) -> tuple:
+        """The RGB of a scene's object (its points and its grasps)."""
+        return plt.get_cmap(OBJECT_COLORMAP)(int(object_id) % 10)[:3]
 
     def _score_fraction(self) -> np.ndarray:
         """Each grasp's place between the best (0) and worst (1) score; NaN scores at 1."""
@@ -101,6 +118,8 @@ class GraspScene:
         if self.colour_by == "outcome":
             return np.array([mcolors.to_rgb(OUTCOME_COLOURS[bool(s)]) for s in self.success]
                             ).reshape(-1, 3)
+        if self.colour_by == "object":
+            return np.array([self.object_colour(i) for i in self.object_ids]).reshape(-1, 3)
         if self.colour_by == "score":
             cmap = plt.get_cmap(SCORE_COLORMAP)
             return np.asarray(cmap(SCORE_SPAN * self._score_fraction()))[:, :3].reshape(-1, 3)
@@ -115,6 +134,11 @@ class GraspScene:
                 {"label": f"held ({held})", "colour": mcolors.to_hex(OUTCOME_COLOURS[True])},
                 {"label": f"lost ({len(self.success) - held})",
                  "colour": mcolors.to_hex(OUTCOME_COLOURS[False])}]}
+        if self.colour_by == "object":
+            ids = self.object_ids.tolist()
+            return {"kind": "outcome", "entries": [
+                {"label": f"object {i} ({ids.count(i)})",
+                 "colour": mcolors.to_hex(self.object_colour(i))} for i in sorted(set(ids))]}
         if self.colour_by == "score":
             s = np.asarray(self.scores, dtype=np.float64)
             s = s[np.isfinite(s)]
@@ -129,21 +153,32 @@ class GraspScene:
 
     def sample_points(self, max_points: int, seed: int = 0) -> np.ndarray:
         """At most ``max_points`` of the cloud, drawn without replacement (seeded)."""
+        return self.points[self.sample_indices(max_points, seed)]
+
+    def sample_indices(self, max_points: int, seed: int = 0) -> np.ndarray:
+        """The indices of ``sample_points``."""
         if len(self.points) <= max_points:
-            return self.points
+            return np.arange(len(self.points))
         keep = np.random.default_rng(seed).choice(len(self.points), max_points, replace=False)
-        return self.points[np.sort(keep)]
+        return np.sort(keep)
+
+    def point_colours(self, indices: np.ndarray) -> np.ndarray | None:
+        """(len(indices), 3) RGB of those points by object, for a scene; else None."""
+        if self.point_ids is None:
+            return None
+        return np.array([self.object_colour(i) for i in self.point_ids[indices]]).reshape(-1, 3)
 
 
 def render_scene(scene: GraspScene, path, views=RENDER_VIEWS, max_points: int = RENDER_POINTS):
     """A PNG of ``scene`` from each (elevation, azimuth) of ``views``, side by side, with a
     legend; returns the path."""
     fig = plt.figure(figsize=(VIEW_SIZE[0] * len(views), VIEW_SIZE[1]))
-    points, colours = scene.sample_points(max_points), scene.colours()
+    shown = scene.sample_indices(max_points)
+    points, colours = scene.points[shown], scene.colours()
     for i, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
         draw_grasps(ax, scene.mesh, scene.grasps, max_grasps=len(scene.grasps), points=points,
-                    colours=colours)
+                    colours=colours, point_colours=scene.point_colours(shown))
         ax.view_init(elev=elev, azim=azim)
         ax.set_box_aspect(None, zoom=RENDER_ZOOM)
     legend = scene.legend()

@@ -32,9 +32,10 @@ def gripper_segments(grasps: np.ndarray) -> np.ndarray:
 
 
 def draw_grasps(ax, mesh, grasps, success=None, max_grasps: int = 30, max_faces: int = 3000,
-                points=None, colours=None):
-    """Draw ``mesh`` (or None), the cloud ``points`` (or None) and up to ``max_grasps`` grasps on
-    a 3D axis, each grasp in its colour of ``colours`` or else by outcome (green held, red lost).
+                points=None, colours=None, point_colours=None):
+    """Draw ``mesh`` (or None), the cloud ``points`` (or None; in grey, or each in its colour of
+    ``point_colours``) and up to ``max_grasps`` grasps on a 3D axis, each grasp in its colour
+    of ``colours`` or else by outcome (green held, red lost).
     """
     extent = [np.zeros((0, 3))]
     if mesh is not None:
@@ -42,7 +43,8 @@ def draw_grasps(ax, mesh, grasps, success=None, max_grasps: int = 30, max_faces:
         ax.plot_trisurf(*vertices.T, triangles=faces, color="0.75", alpha=0.5, linewidth=0)
         extent.append(mesh.vertices)
     if points is not None and len(points):
-        ax.scatter(*np.asarray(points).T, s=1.5, c="0.4", linewidths=0, depthshade=False)
+        ax.scatter(*np.asarray(points).T, s=1.5, linewidths=0, depthshade=False,
+                   c="0.4" if point_colours is None else point_colours)
         extent.append(points)
     grasps = np.asarray(grasps)[:max_grasps]
     if colours is None:
