@@ -18,7 +18,7 @@ import trimesh
 from data_prep.errors import ObjectError
 from vsigd.data.camera import pinhole_intrinsics
 from vsigd.data.depth_noise import DepthNoise, noisy_view
-from vsigd.geometry.transforms import make_transform
+from vsigd.data.depth_render import look_at, pixel_rays  # noqa: F401 (the views' cameras)
 
 MAX_TRIES = 10  # redraws of a camera whose view holds no point (aimed past a thin object)
 
@@ -28,26 +28,6 @@ class Views:
     points: np.ndarray  # (V, M, 3) float32, object frame
     T_obj_cam: np.ndarray  # (V, 4, 4) float64
     visible_counts: np.ndarray  # (V,) int32, distinct points hit before resampling
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """T_obj_cam of an OpenCV camera at ``eye`` looking at ``target`` (object z is up)."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)  # points down in the image
-    return make_transform(np.stack([x, y, z], axis=1), eye)
-
-
-def pixel_rays(width: int, height: int, fov_deg: float) -> np.ndarray:
-    """(H * W, 3) unit ray directions through pixel centres, camera frame."""
-    K = pinhole_intrinsics(width, height, fov_deg)
-    u, v = np.meshgrid(np.arange(width), np.arange(height))  # centres: OpenCV's convention
-    d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)],
-                 -1).reshape(-1, 3)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 def cast(mesh: trimesh.Trimesh, T_obj_cam: np.ndarray, rays_cam: np.ndarray) -> np.ndarray:

@@ -1,11 +1,11 @@
 """Depth images the camera tests share: a box, alone or on a table, seen by a ray-cast camera
-(data_prep.views' pinhole rays, the depth of each pixel from its ray's first hit)."""
+(vsigd.data.depth_render: the depth of each pixel from its ray's first hit)."""
 
 import numpy as np
 import trimesh
 
-from data_prep.views import look_at, pixel_rays
 from vsigd.data.camera import pinhole_intrinsics
+from vsigd.data.depth_render import look_at, render_depth
 from vsigd.geometry.transforms import invert, make_transform, transform_points
 
 WIDTH, HEIGHT, FOV_DEG = 80, 60, 45.0
@@ -35,17 +35,7 @@ def table_mesh() -> trimesh.Trimesh:
 def render(meshes, T_world_camera=T_WORLD_CAMERA):
     """(depth (H, W) metres, 0 where no ray hits; owner (H, W): the index in ``meshes`` of the
     mesh each pixel sees, -1 for none)."""
-    scene = trimesh.util.concatenate(meshes)
-    first_face = np.cumsum([0] + [len(m.faces) for m in meshes])
-    rays = pixel_rays(WIDTH, HEIGHT, FOV_DEG)
-    origins = np.broadcast_to(T_world_camera[:3, 3], rays.shape)
-    hits, ray, tri = scene.ray.intersects_location(origins, rays @ T_world_camera[:3, :3].T,
-                                                   multiple_hits=False)
-    depth = np.zeros(HEIGHT * WIDTH)
-    depth[ray] = transform_points(invert(T_world_camera), hits)[:, 2]
-    owner = np.full(HEIGHT * WIDTH, -1)
-    owner[ray] = np.searchsorted(first_face, tri, side="right") - 1
-    return depth.reshape(HEIGHT, WIDTH), owner.reshape(HEIGHT, WIDTH)
+    return render_depth(meshes, T_world_camera, WIDTH, HEIGHT, FOV_DEG)
 
 
 def box_distance(points_world: np.ndarray) -> np.ndarray:

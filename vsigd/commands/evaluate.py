@@ -45,6 +45,13 @@ def build_parser() -> cl.CommandParser:
     cl.flag(p, "partial", False, "also single-view partial clouds")
     p.add_argument("--partial-views", type=int, default=2,
                    help="views per object with --partial")
+    cl.flag(p, "table", False,
+            "also each object resting on a table in a stable pose, seen by a depth camera above "
+            "it and grasped through the depth pipeline (segmentation, the table as support "
+            "plane); every object counts, one without a grasp at SR 0 "
+            "(vsigd.evaluation.tabletop)")
+    p.add_argument("--table-views", type=int, default=1,
+                   help="camera views (and stable poses) per object with --table")
     cl.flag(p, "oracle", False, "also the oracle energy (and oracle + GrOpt with --gropt)")
     p.add_argument("--num-grasps", type=int, default=100, help="grasps per object and setting")
     cl.add_run_options(p)
@@ -134,11 +141,13 @@ def check_config(cfg):
     if not 0 <= cfg.noise < float("inf"):
         raise ValueError(f"--noise must be a level >= 0 (0: clean views, 1: a depth sensor), "
                          f"got {cfg.noise}")
-    if cfg.noise > 0 and not cfg.partial:
-        raise ValueError("--noise applies to single views: add --partial")
-    if not cfg.num_points and not cfg.partial:
+    if cfg.noise > 0 and not (cfg.partial or cfg.table):
+        raise ValueError("--noise applies to single views and tables: add --partial or --table")
+    if cfg.table and cfg.table_views < 1:
+        raise ValueError(f"--table-views must be at least 1, got {cfg.table_views}")
+    if not cfg.num_points and not cfg.partial and not cfg.table:
         raise ValueError("--num-points none leaves nothing to evaluate: add --partial (the "
-                         "single views) or give cloud sizes")
+                         "single views), --table, or give cloud sizes")
     for key in ("ckpt", "gripper_sdf", "baseline_ckpt", "critic"):
         path = cfg.get(key)
         if path and not Path(path).is_file():
@@ -159,8 +168,8 @@ def main(argv=None) -> int:
         if not objects:
             raise ValueError(f"{cfg.data}: split {cfg.split!r} has no usable objects")
         settings = plan_settings(cfg.num_points, cfg.partial_views if cfg.partial else 0,
-                                 cfg.noise)
-        if cfg.noise:
+                                 cfg.noise, cfg.table_views if cfg.table else 0)
+        if cfg.noise and cfg.partial:
             from vsigd.data.depth_noise import dataset_view_camera
 
             dataset_view_camera(cfg.data)  # an error now if the views' cameras are unknown

@@ -12,6 +12,9 @@
   sampler and the simulator allow, so the gap from it to ``ours`` is the network's.
 - ``ReferenceMethod``: the object's own successful reference grasps replayed: a consistency
   check of the simulator against the labels (a ceiling only where the labels are FleX's).
+
+On a table (vsigd.evaluation.tabletop) each takes the object's depth image instead of a cloud
+(``grasps_on_table``): the model and the oracle through the depth pipeline a robot runs.
 """
 
 from __future__ import annotations
@@ -26,6 +29,13 @@ import numpy as np
 class Generated:
     grasps: np.ndarray  # (N, 4, 4) T_obj_grasp
     seconds: float  # wall time to produce them
+    # (N,) a verdict reached before the simulator ("table_collision"), "" where it judges
+    prejudged: np.ndarray | None = None
+    problem: str | None = None  # why no grasp came back (a segmentation that found nothing)
+
+    @classmethod
+    def none(cls, problem: str, seconds: float) -> Generated:
+        return cls(np.zeros((0, 4, 4)), seconds, np.zeros(0, dtype=str), problem)
 
 
 class ModelMethod:
@@ -48,6 +58,26 @@ class ModelMethod:
             collision_points=obj.cloud() if self.full_check else None, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
+    def grasps_on_table(self, obj, view, num: int) -> Generated:
+        """Grasps for the object on a table (vsigd.evaluation.tabletop.TableView) from its
+        depth image, as a robot's pipeline gets them (segmentation, the table as support
+        plane); none where that fails (the reason in ``problem``)."""
+        return depth_grasps(self.generator, view, num, self.settings, self.seed)
+
+
+def depth_grasps(generator, view, num: int, settings, seed: int, **generate_kwargs):
+    """generator.generate_from_depth of a TableView, judged on the table (tabletop)."""
+    from vsigd.evaluation.tabletop import judged_on_table
+
+    start = time.perf_counter()
+    try:
+        result = generator.generate_from_depth(view.depth, view.K, camera_pose=view.T_world_camera,
+                                               num=num, settings=settings, seed=seed,
+                                               **generate_kwargs)
+    except ValueError as e:  # nothing segmented, no grasp clears the table
+        return Generated.none(str(e), time.perf_counter() - start)
+    return judged_on_table(result.grasps_world, view, time.perf_counter() - start)
+
 
 class OracleMethod:
     uses_cloud = True
@@ -67,6 +97,16 @@ class OracleMethod:
                                             energy_model=oracle, viewpoint=viewpoint)
         return Generated(grasps, time.perf_counter() - start)
 
+    def grasps_on_table(self, obj, view, num: int) -> Generated:
+        """ModelMethod.grasps_on_table with the oracle's energy (of the object's successes as
+        it rests on the table)."""
+        from vsigd.sampling.oracle import OracleEnergy
+
+        references = view.T_world_obj @ obj.successful_grasps
+        oracle = OracleEnergy([references], self.generator.task.translation_scale)
+        return depth_grasps(self.generator, view, num, self.settings, self.seed,
+                            energy_model=oracle)
+
 
 class ReferenceMethod:
     # the object's labelled successes replayed: with FleX labels (ACRONYM) the ceiling of this
@@ -83,6 +123,13 @@ class ReferenceMethod:
         rng = np.random.default_rng(self.seed)
         pick = rng.choice(len(ref), min(num, len(ref)), replace=False) if len(ref) else []
         return Generated(ref[pick], time.perf_counter() - start)
+
+    def grasps_on_table(self, obj, view, num: int) -> Generated:
+        """The replay on the table: the labelled successes that reach into it fail."""
+        from vsigd.evaluation.tabletop import judged_on_table
+
+        replay = self.grasps_for(obj, None, num)
+        return judged_on_table(view.T_world_obj @ replay.grasps, view, replay.seconds)
 
 
 @dataclass

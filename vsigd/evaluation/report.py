@@ -58,6 +58,9 @@ def summarize(rows: list[dict]) -> list[dict]:
         out.append({
             "method": method, "setting": setting, "setting_value": value, "label": label,
             "objects": len({m["object_id"] for m in members}),
+            # on a table: the objects that got no grasp (counted at SR 0)
+            "objects_without_grasps": len({m["object_id"] for m in members
+                                           if m.get("no_grasp")}),
             "sr_mean": _mean([m["sr"] for m in members]),
             "sr_std": _std([m["sr"] for m in members]),
             "emd_mean": _mean([m["emd"] for m in members]),

@@ -26,7 +26,9 @@ from vsigd.metrics.grasp_distance import nearest_errors
 class CloudSetting:
     """What the generator sees: ``kind`` "points" (the stored fixed sparse subset of ``value``
     points), "partial" (rendered single view number ``value``, as a depth sensor at level
-    ``noise`` sees it, vsigd.data.depth_noise) or "reference" (nothing: the object's own grasps
+    ``noise`` sees it, vsigd.data.depth_noise), "table" (the object resting on a table, depth
+    image number ``value`` of a camera above it, vsigd.evaluation.tabletop; every object
+    counts, one without a grasp as a failure) or "reference" (nothing: the object's own grasps
     are replayed)."""
 
     kind: str
@@ -39,6 +41,9 @@ class CloudSetting:
             return "labelled successes"
         if self.kind == "points":
             return f"{self.value} points"
+        if self.kind == "table":
+            return f"on a table, view {self.value}" + (f", noise {self.noise:g}"
+                                                       if self.noise else "")
         return f"partial view {self.value}" + (f", noise {self.noise:g}" if self.noise else "")
 
     def cloud(self, obj, camera=None, seed: int = 0) -> np.ndarray:
@@ -66,10 +71,11 @@ class CloudSetting:
 REFERENCE_SETTING = CloudSetting("reference", 0)
 
 
-def plan_settings(num_points: list[int], partial_views: int,
-                  noise: float = 0.0) -> list[CloudSetting]:
+def plan_settings(num_points: list[int], partial_views: int, noise: float = 0.0,
+                  table_views: int = 0) -> list[CloudSetting]:
     return ([CloudSetting("points", n) for n in num_points]
-            + [CloudSetting("partial", v, noise) for v in range(partial_views)])
+            + [CloudSetting("partial", v, noise) for v in range(partial_views)]
+            + [CloudSetting("table", v, noise) for v in range(table_views)])
 
 
 def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], num_grasps: int,
@@ -93,9 +99,19 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
     bar = tqdm(objects, desc=f"evaluate {split}", unit="object", disable=not progress)
     for object_id, shard in bar:
         obj = read_object(reader.group(shard, object_id), object_id)
-        jobs, clouds = [], []
+        jobs, clouds, views = [], [], {}
         for method in methods:
-            for setting in (settings if method.uses_cloud else [REFERENCE_SETTING]):
+            for setting in method_settings(method, settings):
+                if setting.kind == "table":  # the depth image, the same for every method
+                    from vsigd.evaluation.tabletop import table_view
+
+                    if setting not in views:
+                        views[setting] = table_view(obj.mesh, seed, object_id, setting.value,
+                                                    setting.noise)
+                    clouds.append(None)
+                    jobs.append((method, setting,
+                                 method.grasps_on_table(obj, views[setting], num_grasps)))
+                    continue
                 cloud = setting.cloud(obj, camera, seed) if method.uses_cloud else None
                 clouds.append(cloud)
                 viewpoint = setting.viewpoint(obj) if far_side else None
@@ -111,8 +127,12 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
             success, reason = np.zeros(0, bool), np.zeros(0, str)
         start = 0
         for (method, setting, gen), cloud, n in zip(jobs, clouds, counts, strict=True):
-            s, r = success[start:start + n], reason[start:start + n]
+            s, r = success[start:start + n].copy(), reason[start:start + n].astype(object)
             start += n
+            if gen.prejudged is not None and n:  # verdicts the simulator is not asked about
+                judged = gen.prejudged != ""
+                s[judged], r[judged] = False, gen.prejudged[judged]
+            r = r.astype(str)
             shown = panels.setdefault(method.name, [])
             if len(shown) < render_objects and setting in (settings[0], REFERENCE_SETTING):
                 shown.append({"title": f"{object_id} ({setting.label})\nSR {s.mean():.2f}"
@@ -129,7 +149,9 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
                 "object_id": object_id, "category": obj.category, "method": method.name,
                 "setting": setting.kind, "setting_value": setting.value,
                 "label": setting.label, "num_grasps": n,
-                "sr": float(s.mean()) if n else float("nan"),
+                # on a table every object counts: one without a grasp is a failure
+                "sr": float(s.mean()) if n else 0.0 if setting.kind == "table" else float("nan"),
+                "no_grasp": gen.problem or "",
                 "emd": scores["emd"], "emd_self": scores["emd_self"],
                 "emd_sym": sym["emd"], "emd_sym_self": sym["emd_self"],
                 "fail_mm_median": float(np.median(mm)) if len(mm) else float("nan"),
@@ -140,6 +162,14 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
         bar.set_postfix(running_sr(rows, methods))
     reader.close()
     return rows, panels
+
+
+def method_settings(method, settings: list[CloudSetting]) -> list[CloudSetting]:
+    """The settings ``method`` runs at: all for a method that takes a cloud; the label replay
+    and, on a table, its replay there for the others."""
+    if method.uses_cloud:
+        return settings
+    return [REFERENCE_SETTING, *(s for s in settings if s.kind == "table")]
 
 
 def running_sr(rows, methods) -> dict:
