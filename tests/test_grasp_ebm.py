@@ -110,6 +110,57 @@ def test_items_hold_grasps_whose_closing_region_sees_the_cloud(tiny_dataset, kin
     assert np.mean(fractions) > 0.97, fractions
 
 
+@pytest.mark.parametrize("kind", ["full", "partial"])
+def test_items_on_a_table_rest_on_it_and_keep_grasps_above_it(tiny_dataset, kind):
+    from vsigd.sampling.selection import TABLE_MARGIN_M
+
+    ds = _dataset(tiny_dataset, "train", num_points=4096, num_grasps=16, cloud=CloudSpec(kind),
+                  table_prob=1.0)
+    on = 0
+    for i, (object_id, shard) in enumerate(ds.objects):
+        cloud, T, on_table = ds._cloud_and_grasps(ds.reader.group(shard, object_id),
+                                                  np.random.default_rng(i), object_id)
+        if not on_table:  # no resting pose keeps one of its grasps: a free-space item
+            continue
+        on += 1
+        # the object rests on the table (z = 0): none of its points under it, and the whole
+        # cloud's lowest on it (a view from above may not see the foot)
+        assert cloud[:, 2].min() > -1e-6 and (kind == "partial" or cloud[:, 2].min() < 0.01)
+        # every grasp keeps the hand above the table, and still closes on the object
+        assert (gripper.lowest_heights(T, [0, 0, 1.0], 0.0) >= -TABLE_MARGIN_M - 1e-9).all()
+        assert (gripper.closing_region_counts(cloud, T) > 0).mean() > 0.9
+        # the item turns it about the vertical alone: still on the table
+        item_cloud, _ = _metric(ds[i])
+        assert item_cloud[:, 2].min() > -1e-5
+    assert on >= 0.5 * len(ds.objects)
+    with pytest.raises(ValueError, match="table_prob must be in"):
+        _dataset(tiny_dataset, "train", table_prob=2.0)
+
+
+def test_resting_poses_of_a_box_and_the_grasps_that_clear_the_table():
+    import trimesh
+
+    from vsigd.data.resting_poses import resting_poses
+
+    box = trimesh.creation.box((0.04, 0.06, 0.1))
+    # grasps from above (gripper z down) and from below (gripper z up), the pinch centre at the
+    # box's centre
+    down, up = np.eye(4), np.eye(4)
+    down[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    for T in (down, up):
+        T[:3, 3] = -T[:3, :3] @ gripper.PINCH_CENTRE
+    rest = resting_poses(box, np.stack([down, up]))
+    np.testing.assert_allclose(rest.probabilities.sum(), 1.0)
+    for pose, clear in zip(rest.poses, rest.clear, strict=True):
+        resting = box.copy()
+        resting.apply_transform(pose)
+        assert abs(resting.bounds[0, 2]) < 1e-9  # on the table
+        if abs(pose[2, 2]) > 0.99:  # standing on an end: the 10 cm side upright
+            # the grasp that comes from under the table does not clear it
+            assert clear.tolist() == ([True, False] if pose[2, 2] > 0 else [False, True])
+    assert rest.draw(np.array([False, False]), np.random.default_rng(0)) is None
+
+
 def test_validation_items_are_fixed_and_unrotated(tiny_dataset):
     ds = _dataset(tiny_dataset, "val", num_points=256, num_grasps=8, cloud=CloudSpec("full"))
     a, b = ds[0], ds[0]

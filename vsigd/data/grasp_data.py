@@ -8,7 +8,9 @@ object frame translated to that normalisation's centre (vsigd.diffusion.lie). Tr
 a random rotation about the object's centre, applied to the cloud and the grasps alike. With
 ``view_noise`` > 0 the partial views are made noisy on the fly, as a depth sensor at that level
 would see them (vsigd.data.depth_noise): a fresh draw for each training item, the same draws
-in every validation.
+in every validation. With ``table_prob`` > 0 that share of the items shows the object resting on
+a table in one of its stable poses, with only the grasps that clear the table
+(vsigd.data.resting_poses), turned about the vertical alone.
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ class ViewNoise:
 class GraspDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 32,
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0, view_noise: float = 0.0):
+                 seed: int = 0, view_noise: float = 0.0, table_prob: float = 0.0):
         manifest = load_manifest(root)
         self.view_noise = ViewNoise(root, manifest, view_noise)
         objects = split_objects(manifest, split)
@@ -106,15 +108,42 @@ class GraspDataset(ObjectItems):
         self.cloud = cloud or CloudSpec()
         self.rotate, self.repeats, self.seed = rotation_kind(rotate), repeats, seed
         self.training = split == "train"
+        if not 0 <= table_prob <= 1:
+            raise ValueError(f"table_prob must be in [0, 1] (the share of items on a table), got "
+                             f"{table_prob}")
+        self.table_prob = table_prob
+        self._resting = {}  # object id -> RestingPoses, computed on first use
 
-    def _cloud_and_grasps(self, group, rng):
-        """(cloud (P, 3) metres, successful grasps valid for it (G, 4, 4))."""
+    def _table_pose(self, object_id: str, group, usable: np.ndarray, rng):
+        """(T_table_obj, the grasps that clear the table) of a resting pose drawn for the
+        object, or None where none keeps a usable grasp."""
+        from vsigd.data.objects import mesh_of
+        from vsigd.data.resting_poses import resting_poses
+
+        if object_id not in self._resting:
+            mesh = mesh_of(group)
+            self._resting[object_id] = resting_poses(mesh, group["grasps/transforms"][()])
+        rest = self._resting[object_id]
+        k = rest.draw(usable, rng)
+        return None if k is None else (rest.poses[k], rest.clear[k])
+
+    def _cloud_and_grasps(self, group, rng, object_id: str = ""):
+        """(cloud (P, 3) metres, successful grasps valid for it (G, 4, 4), whether the object
+        rests on a table: then both are in the table's frame, z up from its top)."""
         success = group["grasps/success"][()].astype(bool)
+        table = None
+        if self.table_prob and rng.random() < self.table_prob:
+            table = self._table_pose(object_id, group, success, rng)
+        if table is not None:
+            success = success & table[1]
         spec = self.cloud
         partial = spec.kind == "partial" or (spec.kind == "mixed"
                                              and rng.random() < spec.partial_prob)
         if partial:
             valid = group["grasps/view_mask"][()].astype(bool) & success  # (V, G)
+            if table is not None:  # the views a camera above the table could take
+                cameras = group["pointcloud/partial/camera_poses"][:, :3, 3]
+                valid &= (cameras @ table[0][2, :3] + table[0][2, 3] > 0)[:, None]
             views = np.flatnonzero(valid.any(axis=1))
             if len(views):  # a view that sees none of the successful grasps teaches nothing
                 v = int(rng.choice(views))
@@ -128,16 +157,22 @@ class GraspDataset(ObjectItems):
         cloud = cloud[rng.choice(len(cloud), self.num_points, replace=len(cloud) < self.num_points)]
         pool = np.flatnonzero(keep)
         take = rng.choice(pool, self.num_grasps, replace=len(pool) < self.num_grasps)
-        grasps = group["grasps/transforms"][()][take]  # h5py indexing refuses repeats
-        return cloud.astype(np.float64), grasps.astype(np.float64)
+        grasps = group["grasps/transforms"][()][take].astype(np.float64)  # h5py refuses repeats
+        cloud = cloud.astype(np.float64)
+        if table is not None:
+            T = table[0]
+            cloud, grasps = cloud @ T[:3, :3].T + T[:3, 3], T @ grasps
+        return cloud, grasps, table is not None
 
     def __getitem__(self, index: int) -> dict:
         object_id, shard = self.objects[index % len(self.objects)]
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)
-        points, grasps = self._cloud_and_grasps(group, rng)
-        return grasp_item(object_id, group, points, grasps, rng,
-                          self.rotate if self.training else "none")
+        points, grasps, on_table = self._cloud_and_grasps(group, rng, object_id)
+        rotate = self.rotate if self.training else "none"
+        if on_table and rotate != "none":  # an object on a table turns about the vertical only
+            rotate = "z"
+        return grasp_item(object_id, group, points, grasps, rng, rotate)
 
 
 class RefitCollate(PointCountCollate):
@@ -165,7 +200,7 @@ class GraspDataModule(SplitDataModule):
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
                  partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0, view_noise: float = 0.0,
-                 extra_train_roots: list[str] | None = None):
+                 extra_train_roots: list[str] | None = None, table_prob: float = 0.0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -185,6 +220,9 @@ class GraspDataModule(SplitDataModule):
                 afresh for every item (vsigd.data.depth_noise: 1 = a RealSense D435, 2 twice
                 as noisy; 0 = the stored views as they are). Needs the views' cameras in the
                 dataset's build config.
+            table_prob: the share of items that show the object resting on a table in a
+                stable pose, with only the grasps that clear the table (for a model used on
+                table tops; vsigd.data.resting_poses).
         """
         super().__init__()
         self.save_hyperparameters()
@@ -195,7 +233,7 @@ class GraspDataModule(SplitDataModule):
         h = self.hparams
         root = root or h.root
         dataset = GraspDataset(root, split, self.max_points, h.num_grasps, self.cloud,
-                               h.rotate, repeats, h.seed, h.view_noise)
+                               h.rotate, repeats, h.seed, h.view_noise, h.table_prob)
         if dataset.skipped:
             warnings.warn(f"{root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"successful grasp left out: {', '.join(dataset.skipped[:10])}",

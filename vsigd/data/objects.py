@@ -39,12 +39,17 @@ class ObjectRecord:
         return self.grasps[self.success]
 
 
+def mesh_of(group) -> trimesh.Trimesh:
+    """The object's mesh (metric, object frame) of a shard group."""
+    return trimesh.Trimesh(group["mesh/vertices"][()], group["mesh/faces"][()], process=False)
+
+
 def read_object(group, object_id: str) -> ObjectRecord:
     pc = group["pointcloud"]
     return ObjectRecord(
         object_id=object_id,
         category=str(group.attrs.get("category", "")),
-        mesh=trimesh.Trimesh(group["mesh/vertices"][()], group["mesh/faces"][()], process=False),
+        mesh=mesh_of(group),
         full_points=pc["full/points"][()].astype(np.float64),
         sparse={int(k): v[()] for k, v in pc["sparse"].items()},
         partial_points=pc["partial/points"][()].astype(np.float64),
