@@ -2,7 +2,7 @@
 
 Lightning subcommands (``fit``, ``validate``, ``test``, ``predict``) go to LightningCLI; the
 others (``simulate``, ``reconstruct``, ``grasp``, ``evaluate``, ``evaluate-shapes``,
-``label-grasps``, ``demo``, ``view``) are plain argparse programs in ``vsigd.commands``.
+``evaluate-scenes``, ``label-grasps``, ``demo``, ``view``) are programs in ``vsigd.commands``.
 ``main(args)`` takes an argument list so tests drive the real CLI.
 Every command takes ``--config file.yaml`` and bare ``key=value`` overrides
 (``trainer.max_epochs=5``, ``gropt.gamma_pinch=50``), like ``python -m data_prep build``
@@ -22,6 +22,7 @@ COMMANDS = {
     "grasp": "vsigd.commands.grasp",
     "evaluate": "vsigd.commands.evaluate",
     "evaluate-shapes": "vsigd.commands.evaluate_shapes",
+    "evaluate-scenes": "vsigd.commands.evaluate_scenes",
     "label-grasps": "vsigd.commands.label_grasps",
     "demo": "vsigd.commands.demo",
     "view": "vsigd.commands.view",
