@@ -93,7 +93,8 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
     if not objects:
         raise ValueError(f"{root}: split {split!r} has no usable objects to evaluate")
     # the views' cameras, for noisy views (their noise drawn from ``seed``, object and view)
-    camera = dataset_view_camera(root, manifest) if any(s.noise for s in settings) else None
+    camera = (dataset_view_camera(root, manifest)
+              if any(s.noise and s.kind == "partial" for s in settings) else None)
     reader = ShardReader(root)
     rows, panels = [], {}
     bar = tqdm(objects, desc=f"evaluate {split}", unit="object", disable=not progress)
