@@ -211,7 +211,8 @@ def test_the_evaluate_flag_needs_partial_views(tmp_path, capsys):
     base = ["evaluate", "--ckpt", str(tmp_path / "none.ckpt"), "--data", str(tmp_path),
             "--out", str(tmp_path / "r")]
     assert cli.main(base + ["--noise", "1"]) == 1
-    assert "--noise applies to single views: add --partial" in capsys.readouterr().err
+    assert "--noise applies to single views and tables: add --partial or --table" in \
+        capsys.readouterr().err
     assert cli.main(base + ["--noise", "-0.5", "--partial"]) == 1
     assert "--noise must be a level >= 0" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()

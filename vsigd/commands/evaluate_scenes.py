@@ -196,11 +196,9 @@ def write_pages(out: Path, index: int, scene, first: dict) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from vsigd.evaluation.report import rows_to_csv
     from vsigd.evaluation.scenes import SceneJudge, drop_scene
     from vsigd.grasping import GraspGenerator
     from vsigd.sim import GraspSimulator
-    from vsigd.utils.files import write_json_atomic, write_text_atomic
 
     parser = build_parser()
     try:
@@ -238,14 +236,8 @@ def main(argv=None) -> int:
         rows += scene_rows
         attempts += scene_attempts
         pages += write_pages(out, s, scene, first)
-    summary = {"methods": summarize(rows), "seconds": time.perf_counter() - start,
-               "config": {k: v for k, v in cfg.clone().as_dict().items() if k != "config"},
-               "pages": pages}
-    write_text_atomic(out / "per_scene.csv", rows_to_csv(rows, list(rows[0])))
-    write_text_atomic(out / "per_attempt.csv", rows_to_csv(
-        attempts, ["scene", "method", "round", "object", "success", "reason", "neighbour"]))
-    write_json_atomic(out / "summary.json", summary)
-    write_text_atomic(out / "index.html", index_page(summary))
+        # the report so far after every scene: a killed run keeps its finished scenes
+        summary = write_report(out, rows, attempts, pages, cfg, time.perf_counter() - start)
     for method, m in summary["methods"].items():
         print(f"{method:18s} grasp SR {m['grasp_sr']:.3f}  neighbour hits "
               f"{m['neighbour_hits']:.3f}  table {m['table_collisions']:.3f}  clearance "
@@ -253,6 +245,22 @@ def main(argv=None) -> int:
               f"plan {m['plan_seconds_mean']:.1f} s")
     print(f"report written to {out} ({summary['seconds']:.0f} s)")
     return 0
+
+
+def write_report(out: Path, rows, attempts, pages, cfg, seconds: float) -> dict:
+    """per_scene.csv, per_attempt.csv, summary.json and index.html of the scenes so far."""
+    from vsigd.evaluation.report import rows_to_csv
+    from vsigd.utils.files import write_json_atomic, write_text_atomic
+
+    summary = {"methods": summarize(rows), "seconds": seconds, "scenes_done": len(
+        {r["scene"] for r in rows}), "config": {k: v for k, v in cfg.clone().as_dict().items()
+                                                 if k != "config"}, "pages": pages}
+    write_text_atomic(out / "per_scene.csv", rows_to_csv(rows, list(rows[0])))
+    write_text_atomic(out / "per_attempt.csv", rows_to_csv(
+        attempts, ["scene", "method", "round", "object", "success", "reason", "neighbour"]))
+    write_json_atomic(out / "summary.json", summary)
+    write_text_atomic(out / "index.html", index_page(summary))
+    return summary
 
 
 def index_page(summary: dict) -> str:
