@@ -118,8 +118,9 @@ def planner(generator, method: str, cfg):
     return plan
 
 
-def run_scene(scene_index, scene, judge, plans, cfg) -> tuple[list[dict], list[dict], dict]:
-    """(the scene's rows per method, its clearance attempts, its first plans by method)."""
+def run_scene(scene_index, scene, judge, plans, cfg):
+    """(the scene's rows per method, its clearance attempts, its first plans by method, its
+    camera's T_world_camera)."""
     from vsigd.evaluation.scenes import clear_table, render_scene, scene_camera, target_of
 
     camera = scene_camera(scene, cfg.seed)
@@ -132,12 +133,12 @@ def run_scene(scene_index, scene, judge, plans, cfg) -> tuple[list[dict], list[d
         first[method] = (grasps, result)
         judged = grasps[:cfg.judged]
         held, hits, table = 0, 0, 0
-        for g in judged:
-            verdict = judge.judge(int(target_of(g[None], scene, range(len(scene.meshes)))[0]),
-                                  g[None], workers=cfg.workers)
-            held += int(verdict.success[0])
-            hits += int(verdict.reason[0] == "collision")
-            table += int(verdict.reason[0] == "table_collision")
+        targets = target_of(judged, scene, range(len(scene.meshes))) if len(judged) else []
+        for target in np.unique(targets):  # each object's grasps in one simulator call
+            verdict = judge.judge(int(target), judged[targets == target], workers=cfg.workers)
+            held += int(verdict.success.sum())
+            hits += int((verdict.reason == "collision").sum())
+            table += int((verdict.reason == "table_collision").sum())
         clearance = clear_table(scene, judge, lambda d, i, c, r, plan=plan: plan(
             d, i, c, r, scene_index)[0], cfg.seed, workers=cfg.workers)
         for a in clearance.attempts:
@@ -148,7 +149,7 @@ def run_scene(scene_index, scene, judge, plans, cfg) -> tuple[list[dict], list[d
                      "sr": held / len(judged) if len(judged) else 0.0,
                      "removed": clearance.removed, "attempts": len(clearance.attempts),
                      "clearance": clearance.rate, "plan_seconds": seconds})
-    return rows, attempts, first
+    return rows, attempts, first, camera
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -172,7 +173,7 @@ def summarize(rows: list[dict]) -> dict:
     return out
 
 
-def write_pages(out: Path, index: int, scene, first: dict) -> list[str]:
+def write_pages(out: Path, index: int, T_world_camera, first: dict) -> list[str]:
     """A 3D page per method of the scene's first plan (objects and grasps by object)."""
     from vsigd.geometry.transforms import transform_points
     from vsigd.plots.grasp_page import write_grasp_page
@@ -182,8 +183,7 @@ def write_pages(out: Path, index: int, scene, first: dict) -> list[str]:
     for method, (grasps, result) in first.items():
         if result is None or not len(grasps):
             continue
-        camera = result.grasps_world[0] @ np.linalg.inv(result.grasps_camera[0])
-        points = transform_points(camera, np.concatenate(result.objects.clouds))
+        points = transform_points(T_world_camera, np.concatenate(result.objects.clouds))
         ids = np.concatenate([np.full(len(c), i) for i, c in
                               zip(result.objects.ids, result.objects.clouds, strict=True)])
         name = f"scene_{index:03d}_{method}.html"
@@ -231,11 +231,11 @@ def main(argv=None) -> int:
         scene = drop_scene([meshes[i] for i in pick], [names[i] for i in pick],
                            [masses[i] for i in pick], [frictions[i] for i in pick],
                            seed=int(rng.integers(2**31)))
-        scene_rows, scene_attempts, first = run_scene(s, scene, SceneJudge(scene, simulator),
-                                                      plans, cfg)
+        scene_rows, scene_attempts, first, camera = run_scene(
+            s, scene, SceneJudge(scene, simulator), plans, cfg)
         rows += scene_rows
         attempts += scene_attempts
-        pages += write_pages(out, s, scene, first)
+        pages += write_pages(out, s, camera, first)
         # the report so far after every scene: a killed run keeps its finished scenes
         summary = write_report(out, rows, attempts, pages, cfg, time.perf_counter() - start)
     for method, m in summary["methods"].items():

@@ -134,6 +134,13 @@ def check_intrinsics_fit(k: np.ndarray, shape: tuple[int, int]) -> None:
                          "another resolution? scale fx, fy, cx, cy with the image)")
 
 
+def valid_pixels(depth) -> np.ndarray:
+    """(H, W) bool: the pixels with a reading (finite and above zero), those depth_to_points
+    turns into points, row by row."""
+    depth = np.asarray(depth)
+    return np.isfinite(depth) & (depth > 0)
+
+
 def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0,
                     convention: str = "opencv") -> np.ndarray:
     """(P, 3) camera-frame points, metres, one per valid pixel of ``depth`` inside ``mask``.
@@ -152,7 +159,7 @@ def depth_to_points(depth, intrinsics, mask=None, depth_scale: float = 1.0,
     k = intrinsics_matrix(intrinsics, convention)
     check_intrinsics_fit(k, depth.shape)
     z = depth.astype(np.float64) * depth_scale
-    valid = np.isfinite(z) & (z > 0)
+    valid = valid_pixels(z)
     if mask is not None:
         mask = np.asarray(mask)
         if mask.shape[:2] != depth.shape:

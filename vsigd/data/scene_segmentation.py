@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vsigd.data.camera import depth_to_points
+from vsigd.data.camera import depth_to_points, valid_pixels
 from vsigd.data.segmentation import (
     MAX_TABLE_TILT_DEG,
     MIN_PLANE_FRACTION,
@@ -55,8 +55,7 @@ def scene_objects(depth, intrinsics, instances=None, camera_pose=None, depth_sca
                              convention=pixel_convention)
     if instances is None:
         return cloud_scene_objects(points, camera_pose, seed)
-    objects, plane = _masked_objects(depth, intrinsics, instances, points, camera_pose,
-                                     depth_scale, pixel_convention, seed)
+    objects, plane = _masked_objects(depth, depth_scale, instances, points, camera_pose, seed)
     return _served(objects, plane)
 
 
@@ -97,9 +96,9 @@ def unservable(cloud: np.ndarray) -> str | None:
     return None
 
 
-def _masked_objects(depth, intrinsics, instances, points, camera_pose, depth_scale,
-                    pixel_convention, seed):
-    """({id: points}, table plane) from an instance mask."""
+def _masked_objects(depth, depth_scale, instances, points, camera_pose, seed):
+    """({id: points}, table plane) from an instance mask; ``points``: depth_to_points of the
+    whole image (one per valid pixel, in the image's row order)."""
     mask = np.asarray(instances)
     if mask.ndim == 3:  # an image with channels: the ids are in the first
         mask = mask[..., 0]
@@ -112,15 +111,10 @@ def _masked_objects(depth, intrinsics, instances, points, camera_pose, depth_sca
     ids = [int(i) for i in np.unique(mask) if i != 0]
     if not ids:
         raise ValueError("instances: the mask holds no object id (every pixel is 0)")
-    objects = {}
-    for object_id in ids:
-        on = mask == object_id
-        valid = on & np.isfinite(depth) & (depth > 0)
-        objects[object_id] = (depth_to_points(depth, intrinsics, mask=on, depth_scale=depth_scale,
-                                              convention=pixel_convention)
-                              if valid.any() else np.zeros((0, 3)))
+    pixel_ids = mask[valid_pixels(depth.astype(np.float64) * depth_scale)]  # points' order
+    objects = {object_id: points[pixel_ids == object_id] for object_id in ids}
     up = None if camera_pose is None else np.asarray(camera_pose)[2, :3]
-    fitted = fit_plane(points[(mask[np.isfinite(depth) & (depth > 0)] == 0)], seed=seed, up=up)
+    fitted = fit_plane(points[pixel_ids == 0], seed=seed, up=up)
     if fitted is not None:
         return objects, fitted[:2]
     if camera_pose is not None:  # no table in view: the level plane under the objects

@@ -88,6 +88,8 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
     setting (for vsigd.plots.grasps; each also holds the cloud the method saw, None for the
     label replay, and the simulator's reasons). ``far_side``: the views' camera centres go to
     the methods, whose selection and GrOpt then mirror each view's far side."""
+    from vsigd.evaluation.tabletop import table_view
+
     manifest = load_manifest(root)
     objects = split_objects(manifest, split)[:limit]
     if not objects:
@@ -104,8 +106,6 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
         for method in methods:
             for setting in method_settings(method, settings):
                 if setting.kind == "table":  # the depth image, the same for every method
-                    from vsigd.evaluation.tabletop import table_view
-
                     if setting not in views:
                         views[setting] = table_view(obj.mesh, seed, object_id, setting.value,
                                                     setting.noise)

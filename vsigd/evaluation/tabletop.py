@@ -53,22 +53,19 @@ class TableView:
 
 def stable_pose(mesh, rng: np.random.Generator) -> np.ndarray:
     """T_world_obj of ``mesh`` resting on the plane z = 0 in one of its stable poses (drawn by
-    probability), turned about z by a random angle, its centre of mass over the origin."""
+    probability, vsigd.data.resting_poses), turned about z by a random angle, its centre of mass
+    over the origin."""
     import trimesh
 
-    centre = mesh.center_mass if mesh.is_watertight else mesh.centroid
-    poses, probabilities = trimesh.poses.compute_stable_poses(mesh, center_mass=centre)
-    if len(poses):
-        pose = poses[rng.choice(len(poses), p=probabilities / probabilities.sum())]
-    else:  # no stable pose found (a degenerate hull): as modelled, lowered onto the table
-        pose = np.eye(4)
+    from vsigd.data.resting_poses import resting_poses
+
+    rest = resting_poses(mesh, np.zeros((0, 4, 4)))
+    pose = rest.poses[rng.choice(len(rest.poses), p=rest.probabilities)]
     turn = trimesh.transformations.rotation_matrix(rng.uniform(0, 2 * np.pi), [0, 0, 1])
     pose = turn @ pose
-    resting = mesh.copy()
-    resting.apply_transform(pose)
-    lift = np.eye(4)
-    lift[:3, 3] = -np.array([*(pose[:3, :3] @ centre + pose[:3, 3])[:2], resting.bounds[0, 2]])
-    return lift @ pose
+    centre = mesh.center_mass if mesh.is_watertight else mesh.centroid
+    pose[:2, 3] -= (pose[:3, :3] @ centre + pose[:3, 3])[:2]
+    return pose
 
 
 def camera_above(target: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -107,10 +104,8 @@ def table_view(mesh, seed: int, object_id: str, view: int = 0,
 def table_collisions(grasps_world: np.ndarray, contact: float = TABLE_CONTACT_M) -> np.ndarray:
     """(N,) bool: the grasps (N, 4, 4) T_world_grasp whose open hand (palm or fingers, not the
     empty space between them) reaches more than ``contact`` into the table (z < 0)."""
-    vertices = gripper.gripper_mesh().vertices
     T = np.asarray(grasps_world, dtype=np.float64).reshape(-1, 4, 4)
-    heights = vertices @ T[:, 2, :3].T + T[:, 2, 3]  # (V, N): world z of each vertex
-    return heights.min(axis=0) < -contact
+    return gripper.lowest_heights(T, [0.0, 0.0, 1.0], 0.0, closing_region=False) < -contact
 
 
 def judged_on_table(grasps_world: np.ndarray, view: TableView, seconds: float):

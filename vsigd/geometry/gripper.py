@@ -165,21 +165,25 @@ def surface_points(n: int, seed: int = 0, opening: float = MAX_OPENING) -> np.nd
     return tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
 
 
-def hand_extreme_points(opening: float = MAX_OPENING) -> np.ndarray:
+def hand_extreme_points(opening: float = MAX_OPENING, closing_region: bool = True) -> np.ndarray:
     """(V, 3) gripper-frame points among which the extremes of any linear function over the open
-    hand (palm, fingers and the closing region between them) lie: the meshes' vertices and the
-    closing box's corners. The minimum of a height over a mesh is reached at one of its
-    vertices, so they give it exactly, where sampled surface points would miss edges."""
+    hand (palm, fingers and, with ``closing_region``, the region between them) lie: the meshes'
+    vertices and the closing box's corners. The minimum of a height over a mesh is reached at
+    one of its vertices, so they give it exactly, where sampled surface points would miss
+    edges."""
+    vertices = _gripper_mesh_cached(float(opening)).vertices
+    if not closing_region:
+        return vertices
     corners = np.array(np.meshgrid(*closing_region_bounds(opening).T)).reshape(3, -1).T
-    return np.concatenate([_gripper_mesh_cached(float(opening)).vertices, corners])
+    return np.concatenate([vertices, corners])
 
 
 def lowest_heights(T_frame_grasp: np.ndarray, normal, offset: float,
-                   opening: float = MAX_OPENING) -> np.ndarray:
+                   opening: float = MAX_OPENING, closing_region: bool = True) -> np.ndarray:
     """(N,) signed height above the plane ``x @ normal + offset = 0`` (unit normal, frame
-    coordinates) of the lowest point of the hand at each pose (N, 4, 4): palm, fingers and the
-    closing region between them (hand_extreme_points)."""
-    hand = hand_extreme_points(opening)
+    coordinates) of the lowest point of the hand at each pose (N, 4, 4): palm, fingers and,
+    with ``closing_region``, the region between them (hand_extreme_points)."""
+    hand = hand_extreme_points(opening, closing_region)
     T = np.asarray(T_frame_grasp, dtype=np.float64).reshape(-1, 4, 4)
     normal = np.asarray(normal, dtype=np.float64)
     # height of R p + t: p . (R^T n) + t . n + offset

@@ -156,10 +156,8 @@ def feasible(cloud: np.ndarray, T_obj_grasp: np.ndarray, config: SelectionConfig
     cloud = np.asarray(cloud, dtype=np.float64)
     between = gripper.closing_region_counts(cloud, T_obj_grasp)
     ok = between >= config.min_points_between
-    if plane is not None and ok.any():
-        ok[ok] = gripper.lowest_heights(T_obj_grasp[ok], *plane) >= -config.table_margin
-    if obstacles is not None and len(obstacles) and ok.any():
-        ok[ok] = clear_of(obstacles, T_obj_grasp[ok])
+    if (plane is not None or obstacles is not None) and ok.any():
+        ok[ok] = clear_of_scene(T_obj_grasp[ok], plane, obstacles, config.table_margin)
     if ok.any():
         ok[ok] = points_inside_hand(cloud, T_obj_grasp[ok]) <= config.max_points_in_hand
     if far is not None and config.mirror_tolerance is not None and ok.any():
