@@ -4,10 +4,13 @@ batch shapes and network sizes of configs/grasp_ebm.yaml and configs/gripper_sdf
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_training.py
     .venv/bin/python benchmarks/bench_training.py --stage grasp_ebm --data data/demo
+    .venv/bin/python benchmarks/bench_training.py --stage grasp_ebm --precision bf16-mixed
 
 Without --data, GraspEBM batches are synthetic (random clouds and poses of the configured
 sizes): the time per step does not depend on what the data holds. The networks are untrained;
-each figure is the median step time over --steps steps after --warmup steps.
+each figure is the median step time over --steps steps after --warmup steps. ``--precision
+bf16-mixed`` runs the forward passes under bfloat16 autocast, as Lightning's
+``trainer.precision=bf16-mixed`` does on a CPU.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ def _time_steps(step, steps: int, warmup: int) -> float:
     return statistics.median(times)
 
 
-def grasp_ebm_step(data_root: str | None):
+def grasp_ebm_step(data_root: str | None, autocast: bool = False):
     from vsigd.geometry import se3
     from vsigd.nets.grasp_energy import GraspEnergyNet
     from vsigd.tasks.grasp_ebm import GraspEBMTask
@@ -71,7 +74,8 @@ def grasp_ebm_step(data_root: str | None):
                     "scale": torch.full((B,), 0.1)}
 
     def step():
-        out = task._loss(make())
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+            out = task._loss(make())
         optimizer.zero_grad()
         out["loss"].backward()
         optimizer.step()
@@ -79,7 +83,7 @@ def grasp_ebm_step(data_root: str | None):
     return step, f"GraspEBM: {B} objects x {G} grasps, {points}-point clouds"
 
 
-def gripper_sdf_step():
+def gripper_sdf_step(autocast: bool = False):
     from vsigd.nets.gripper_sdf import GripperSDFNet
     from vsigd.tasks.gripper_sdf import GripperSDFTask
 
@@ -91,7 +95,8 @@ def gripper_sdf_step():
     points, sdf = torch.rand(n, 3) * 0.3 - 0.15, torch.rand(n) * 0.05
 
     def step():
-        out = task._losses((points, sdf), eikonal=True)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+            out = task._losses((points, sdf), eikonal=True)
         optimizer.zero_grad()
         out["loss"].backward()
         optimizer.step()
@@ -105,11 +110,16 @@ def main(argv=None):
     p.add_argument("--data", help="a dataset folder for GraspEBM batches (default: synthetic)")
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--warmup", type=int, default=3)
+    p.add_argument("--precision", choices=["32", "bf16-mixed"], default="32",
+                   help="bf16-mixed: the forward passes under bfloat16 autocast")
     args = p.parse_args(argv)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, precision "
+          f"{args.precision}")
+    autocast = args.precision == "bf16-mixed"
     stages = ["grasp_ebm", "gripper_sdf"] if args.stage == "all" else [args.stage]
     for stage in stages:
-        step, what = grasp_ebm_step(args.data) if stage == "grasp_ebm" else gripper_sdf_step()
+        step, what = (grasp_ebm_step(args.data, autocast) if stage == "grasp_ebm"
+                      else gripper_sdf_step(autocast))
         t = _time_steps(step, args.steps, args.warmup)
         print(f"{what}: {1 / t:.2f} steps/s ({1000 * t:.0f} ms per step)")
 

@@ -285,11 +285,11 @@ def test_table_filter_drops_hands_that_reach_below_the_table(box_on_table):
     np.testing.assert_allclose(normal, fitted[0], atol=1e-4)
     assert 0 <= fitted[1] - offset < 3e-3
     # from above at half the box's height, from under the table, and from above low enough that
-    # the fingertips sink 3 mm (inside the margin) and 8 mm (beyond it) into the table
-    assert 0.003 < TABLE_MARGIN_M < 0.008
+    # the fingertips sink half the margin (inside it) and 3 mm beyond it into the table
     tip = gripper.FINGERTIP_Z - gripper.PINCH_CENTRE[2]
     world = np.stack([_box_grasp(False, 0.05), _box_grasp(True, 0.05),
-                      _box_grasp(False, tip - 0.003), _box_grasp(False, tip - 0.008)])
+                      _box_grasp(False, tip - TABLE_MARGIN_M / 2),
+                      _box_grasp(False, tip - TABLE_MARGIN_M - 0.003)])
     camera = invert(T_WORLD_CAMERA) @ world
     assert clears_table(camera, fitted).tolist() == [True, False, True, False]
     # the hand's vertices give its lowest point exactly: no surface point lies lower

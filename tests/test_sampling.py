@@ -92,14 +92,18 @@ def test_dsm_and_langevin_recover_two_fixed_poses():
 
     # a cloud whose normalisation is the stand-in's frame: centre 0, scale 0.1 m
     cloud = np.array([[0.1, 0, 0], [-0.1, 0, 0]]) / 1.1
-    grasps, scores = sample_with(StandIn(), [cloud], 128, LangevinConfig(), S, seed=0)
-    mm, deg, nearest = _errors(torch.as_tensor(grasps[0], dtype=torch.float32), poses)
-    hit = (mm < 3) & (deg < 3)
-    assert mm.median() < 2 and deg.median() < 2, (mm.median(), deg.median())
-    assert hit.float().mean() > 0.6, hit.float().mean()
-    counts = torch.bincount(nearest[hit], minlength=2)
-    assert counts.min() > 0.25 * hit.sum(), counts  # both modes, not one
-    assert hit[:32].float().mean() > 0.9  # the energy tells the hits from the strays
+    # the energy in float32, and in bfloat16 in the steps (the sampler's fast precision)
+    for precision in ("float32", "bfloat16"):
+        grasps, scores = sample_with(StandIn(), [cloud], 128,
+                                     LangevinConfig(precision=precision), S, seed=0)
+        mm, deg, nearest = _errors(torch.as_tensor(grasps[0], dtype=torch.float32), poses)
+        hit = (mm < 3) & (deg < 3)
+        assert mm.median() < 2 and deg.median() < 2, (precision, mm.median(), deg.median())
+        assert hit.float().mean() > 0.6, (precision, hit.float().mean())
+        counts = torch.bincount(nearest[hit], minlength=2)
+        assert counts.min() > 0.25 * hit.sum(), (precision, counts)  # both modes, not one
+        assert hit[:32].float().mean() > 0.9, precision  # the energy tells hits from strays
+        assert scores.dtype == np.float64 and np.all(np.diff(scores[0]) >= 0)
 
 
 def _box_points(half, n=2000, seed=0):
@@ -293,6 +297,17 @@ def test_prior_places_the_pinch_centre_around_the_object():
     torch.testing.assert_close(std.mean(1), torch.tensor([0.05, 0.1]), atol=0.005, rtol=0)
     approach = R[..., :, 2]  # uniform rotations: approach directions average out
     assert approach.mean(1).norm(dim=-1).max() < 0.05
+
+
+def test_step_precision_follows_the_setting_and_the_device():
+    from vsigd.sampling.langevin import step_dtype
+
+    assert step_dtype("float32", "cpu") is None
+    assert step_dtype("bfloat16", "cpu") is torch.bfloat16
+    native = torch.cpu._is_avx512_bf16_supported()  # "auto": bf16 only where it is native
+    assert step_dtype("auto", "cpu") is (torch.bfloat16 if native else None)
+    with pytest.raises(ValueError, match="precision must be one of"):
+        LangevinConfig(precision="fp16")
 
 
 def test_sampler_settings_are_checked_and_counted():

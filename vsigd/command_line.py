@@ -236,7 +236,7 @@ def add_pointcloud(parser, required: bool, what: str) -> None:
 
 def add_sampling_settings(parser) -> None:
     """The expert settings of grasp sampling, over the checkpoint's: sampler.*, selection.*,
-    gropt.* (vsigd.sampling.settings.GraspSettings) and critic_guidance."""
+    gropt.* (vsigd.sampling.settings.GraspSettings), critic_guidance and the resting side's."""
     from vsigd.sampling.gropt import GrOptConfig
     from vsigd.sampling.langevin import LangevinConfig
     from vsigd.sampling.selection import SelectionConfig
@@ -255,6 +255,13 @@ def add_sampling_settings(parser) -> None:
                         help="with --critic: its -log P(success) x this joins the noise-free "
                              "steps' cost (default: vsigd.sampling.settings.CRITIC_GUIDANCE; "
                              "0: it only ranks)")
+    table = parser.add_argument_group("table settings")
+    table.add_argument("--resting-side-search", type=bool | None, default=None,
+                       help="an object on a table drawn on the side the model knows best "
+                            "(vsigd.sampling.resting_side; default: false)")
+    table.add_argument("--resting-side-margin", type=float | None, default=None,
+                       help="the pilot energy another side must beat the side as seen by "
+                            "(default: vsigd.sampling.settings.GraspSettings)")
 
 
 def gropt_enabled(cfg: Namespace) -> bool:
@@ -266,8 +273,9 @@ def sampling_overrides(cfg: Namespace) -> dict:
     """The GraspSettings overrides of a parsed command line, in GraspSettings.override's form."""
     changes = {f"{group}.{k}": v for group in ("sampler", "selection", "gropt")
                for k, v in given(cfg.get(group)).items()}
-    if cfg.get("critic_guidance") is not None:
-        changes["critic_guidance"] = cfg.critic_guidance
+    for name in ("critic_guidance", "resting_side_search", "resting_side_margin"):
+        if cfg.get(name) is not None:
+            changes[name] = cfg.get(name)
     return changes
 
 

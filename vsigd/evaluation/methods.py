@@ -86,7 +86,9 @@ class OracleMethod:
         """``generator``: the GraspGenerator whose settings (and gripper SDF) the oracle
         borrows; its network is not used, nor its critic."""
         self.name, self.generator, self.seed = name, generator, seed
-        self.settings = (settings or generator.settings).override({"use_critic": False})
+        # its energy is of the object's grasps in the cloud's frame as given: no side to search
+        self.settings = (settings or generator.settings).override(
+            {"use_critic": False, "resting_side_search": False})
 
     def grasps_for(self, obj, cloud: np.ndarray, num: int, viewpoint=None) -> Generated:
         from vsigd.sampling.oracle import OracleEnergy

@@ -19,6 +19,7 @@ import torch
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
+from vsigd.sampling.resting_side import sample_on_resting_side
 from vsigd.sampling.selection import (
     clear_of_scene,
     far_side,
@@ -68,6 +69,11 @@ def sample_grasps(energy_model, request: GraspRequest, translation_scale: float,
     if settings.gropt.enabled and gripper_sdf is None:
         raise ValueError("gropt: GrOpt needs the gripper SDF: pass gripper_sdf=<GripperSDF "
                          "checkpoint> (python -m vsigd fit --config configs/gripper_sdf.yaml)")
+    if (settings.resting_side_search and request.initial is None and request.support_planes
+            and any(p is not None for p in request.support_planes)):
+        return sample_on_resting_side(
+            lambda turned: sample_grasps(energy_model, turned, translation_scale, gripper_sdf,
+                                         critic, device), request)
     return _sample(energy_model, request.clouds, request.num, settings.sampler,
                    translation_scale, gripper_sdf if settings.gropt.enabled else None,
                    settings.gropt, settings.selection,

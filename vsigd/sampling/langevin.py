@@ -58,6 +58,11 @@ class LangevinConfig:
     prune_sigma: float | None = None  # keep the best prune_keep of the candidates from the
     # first step at this level or below (None: all candidates run every step)
     prune_keep: float = 0.5  # the fraction kept (of at least the grasps asked for)
+    # the energy network's precision in the steps (``step_dtype``): "bfloat16" (autocast),
+    # "float32", or "auto" (bfloat16 where the device computes it natively: a GPU that
+    # supports it, a CPU with AVX512-BF16; else float32). The poses, the Lie maps, GrOpt and
+    # the final energies the grasps are ranked by stay float32.
+    precision: str = "float32"
 
     def __post_init__(self):
         if not 0 < self.sigma_min <= self.sigma_max:
@@ -74,6 +79,9 @@ class LangevinConfig:
         if not 0 < self.prune_keep <= 1:
             raise ValueError(f"sampler: prune_keep must be in (0, 1] (the fraction of the "
                              f"candidates kept), got {self.prune_keep}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"sampler: precision must be one of {', '.join(PRECISIONS)}, got "
+                             f"{self.precision!r}")
         if self.noise_scale < 0:
             raise ValueError(f"sampler: noise_scale must be >= 0, got {self.noise_scale}")
         for name in ("step_scale", "final_step_scale", "max_step"):
@@ -99,6 +107,24 @@ class LangevinConfig:
     def evaluations(self) -> int:
         """Energy gradients one sample costs."""
         return self.num_levels * self.steps_per_level + self.final_steps
+
+
+PRECISIONS = ("float32", "bfloat16", "auto")
+
+
+def step_dtype(precision: str, device) -> torch.dtype | None:
+    """The autocast dtype of the sampler's energy steps on ``device`` (None: float32), as
+    LangevinConfig.precision says."""
+    device = torch.device(device)
+    if precision == "float32":
+        return None
+    if precision == "bfloat16":
+        return torch.bfloat16
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
+    # a CPU without native bf16 emulates it, slower than float32
+    native = getattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)()
+    return torch.bfloat16 if device.type == "cpu" and native else None
 
 
 def sample_prior(num_objects: int, num: int, radius: torch.Tensor,
@@ -147,8 +173,12 @@ def langevin_sample(energy_fn, T: torch.Tensor, config: LangevinConfig, translat
     keep = config.kept(T.shape[1], 1) if keep is None else keep
     prune = config.prune_sigma is not None and keep < T.shape[1]
 
-    def objective(H, sigma, noisy):  # the noise-free steps descend GrOpt's costs too
-        e = energy_fn(H, sigma)
+    fast = step_dtype(config.precision, T.device)
+
+    def objective(H, sigma, noisy, dtype=fast):  # the noise-free steps descend GrOpt's too
+        with torch.autocast(H.device.type, dtype=dtype, enabled=dtype is not None):
+            e = energy_fn(H, sigma)
+        e = e.to(H.dtype)
         return e if noisy or final_cost is None else e + final_cost(H)
 
     for sigma, noisy in tqdm(steps, desc="langevin", disable=not progress, leave=False):
@@ -167,4 +197,4 @@ def langevin_sample(energy_fn, T: torch.Tensor, config: LangevinConfig, translat
             alpha2 = config.final_step_scale * sigma**2
             delta = _clip(0.5 * alpha2 * score, config.max_step)
         T = apply_twist(delta, T, translation_scale)
-    return T, objective(T, config.sigma_min, noisy=False)
+    return T, objective(T, config.sigma_min, noisy=False, dtype=None)  # ranked in float32

@@ -50,6 +50,12 @@ class OracleEnergy:
         scale = self.translation_scale
 
         def energy_fn(T, sigma):
+            # exact, as its name says: SE(3) logs near the modes need float32 whatever the
+            # sampler's precision (LangevinConfig.precision autocasts networks)
+            with torch.autocast(T.device.type, enabled=False):
+                return _energy(T.float(), sigma)
+
+        def _energy(T, sigma):
             out = []
             for b, inv in enumerate(inverses):
                 rel = T[b][:, None] @ inv[None]  # (N, G, 4, 4): T T_i^-1

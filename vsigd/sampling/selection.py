@@ -42,11 +42,13 @@ from vsigd.geometry.mirror_completion import mirror_far_side
 
 FAR_SIDES = ("mirror", "decoded")
 
-# A hand point may lie this far below a support plane before its grasp is infeasible: a table
-# seen by a depth camera is known to a few millimetres (1-3 mm of depth noise, a camera pose a
-# degree off tilts it by ~2 mm across a hand), and a grasp of an object's base must be free to
-# reach down to it.
-TABLE_MARGIN_M = 0.005
+# A hand point may lie this far below a support plane before its grasp is infeasible: the
+# tabletop judge's contact tolerance (vsigd.evaluation.tabletop.TABLE_CONTACT_M), a grasp of an
+# object's base must be free to reach down to the table. A fitted table is known that well (a
+# plane through thousands of points): on the ACRONYM validation split's table tops 1 mm held
+# 2.9 points more than 5 mm on clean images and 1.8 more at depth noise 1, no grasp then
+# failing by the table (docs/journal, "The table margin")
+TABLE_MARGIN_M = 0.001
 
 
 @dataclass(frozen=True)

@@ -38,10 +38,22 @@ class GraspSettings:
     use_critic: bool = True
     # with a critic: its -log P(success) x this joins the noise-free steps' cost (0: it only ranks)
     critic_guidance: float = CRITIC_GUIDANCE
+    # an object on a support plane (a table) drawn on another side than it is seen (upside
+    # down, tipped onto an axis: vsigd.sampling.resting_side) where a pilot draw's energy is
+    # lower there by more than ``resting_side_margin``, for a model trained on upright objects
+    # turned about the vertical. Off: on the ACRONYM validation split's table tops it held 1.8
+    # points more (0.339 -> 0.357) for about half again the sampling time, on test 0.2 more
+    # (docs/journal, "The side an object rests on"). The margin, 4.5, chosen on validation:
+    # lying bottles and mugs gain 1-13 by their side, upright ones lose up to 4.2 by the wrong one
+    resting_side_search: bool = False
+    resting_side_margin: float = 4.5
 
     def __post_init__(self):
         if self.critic_guidance < 0:
             raise ValueError(f"critic_guidance must be >= 0, got {self.critic_guidance}")
+        if not self.resting_side_margin >= 0:
+            raise ValueError(f"resting_side_margin must be >= 0 (an energy difference), got "
+                             f"{self.resting_side_margin!r}")
 
     def override(self, changes: dict | None) -> GraspSettings:
         """These settings with ``changes`` applied: {"group.name": value} for a setting of a
