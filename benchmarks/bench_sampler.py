@@ -6,6 +6,7 @@ schedule (configs/grasp_ebm.yaml), with and without GrOpt, and the energy gradie
         --gripper-sdf runs/gripper_sdf/checkpoints/last.ckpt --repeats 5 \\
         [--critic runs/grasp_critic/checkpoints/last.ckpt [critic_guidance=0]] \\
         [sampler.prune_sigma=0.16 selection.oversample=3 selection.view_oversample=null]
+    .venv/bin/python benchmarks/bench_sampler.py --ckpt ... --profile  # where the time goes
 
 Settings over the checkpoint's (or the config's) are ``key=value`` by dotted name, as on
 ``evaluate`` and ``grasp`` (vsigd.sampling.settings.GraspSettings.override).
@@ -16,6 +17,8 @@ untrained. The object is a 1024-point cloud of a 10 cm mug-like cylinder; with -
 of it a camera 0.5 m away sees, sampled with that camera's centre as the viewpoint (the
 selection's mirror check of the far side, and the refills it calls for). Each figure is the
 median of --repeats runs after one warm-up run; the process uses torch's thread count (printed).
+``--profile`` instead profiles one call (cProfile, after a warm-up) of the first of --nums with
+GrOpt where a gripper SDF is given, and prints the share of its time in each part of a step.
 """
 
 from __future__ import annotations
@@ -79,6 +82,37 @@ def time_generate(generator, cloud, num: int, gropt: bool, repeats: int,
     return statistics.median(times)
 
 
+# the parts of a sampler call a profile reports, as cProfile names them: (label, file, function)
+PROFILED = [
+    ("the whole call", "grasping.py", "generate"),
+    ("the energy network's forward", "grasp_energy.py", "energy_of_point_codes"),
+    ("the shape features at the queries", "shape_vae.py", "mapped_features"),
+    ("the nearest cloud points (k-d tree)", "conditioned_energy.py", "nearest_indices"),
+    ("the backward passes (autograd)", "graph.py", "_engine_run_backward"),
+    ("GrOpt's costs", "gropt.py", "costs"),
+    ("the selection's checks", "selection.py", "feasible"),
+]
+
+
+def profile_generate(generator, cloud, num: int, gropt: bool, viewpoint=None) -> None:
+    """Print the cumulative time of each PROFILED part of one generate call."""
+    import cProfile
+    import pstats
+
+    settings = generator.settings.override({"gropt.enabled": gropt})
+    generator.generate(cloud, num=num, settings=settings, viewpoint=viewpoint)  # warm-up
+    profiler = cProfile.Profile()
+    profiler.runcall(generator.generate, cloud, num=num, settings=settings, seed=1,
+                     viewpoint=viewpoint)
+    stats = pstats.Stats(profiler).stats  # (file, line, function) -> (..., cumulative, ...)
+    total = None
+    for label, file, function in PROFILED:
+        seconds = sum(v[3] for (f, _, name), v in stats.items()
+                      if f.endswith(file) and name == function)
+        total = total or seconds
+        print(f"{label:>40}: {seconds:6.2f} s {100 * seconds / total:5.1f}%")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ckpt", help="a GraspEBM checkpoint (default: untrained default networks)")
@@ -94,6 +128,8 @@ def main(argv=None):
     p.add_argument("--view", action="store_true",
                    help="a single view of the cylinder, timed with its camera as the "
                         "viewpoint (the mirror check) and without")
+    p.add_argument("--profile", action="store_true",
+                   help="profile one call instead of timing (see the module's docstring)")
     args = p.parse_args(argv)
 
     overrides = dotlist(args.overrides)
@@ -106,7 +142,7 @@ def main(argv=None):
     s, selection = generator.settings.sampler, generator.settings.selection
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; schedule: "
           f"{s.num_levels} levels x {s.steps_per_level} steps + {s.final_steps} noise-free = "
-          f"{s.evaluations} energy gradients per candidate, "
+          f"{s.evaluations} energy gradients per candidate (precision {s.precision}), "
           f"{selection.oversample} candidates per grasp "
           f"(refilled up to {selection.refill_limit} where short"
           + (f"; a view {selection.for_views().oversample}" if args.view else "") + ")"
@@ -119,6 +155,10 @@ def main(argv=None):
         viewpoint = np.array([0.5, 0.0, 0.05])
         cloud = seen_half(cloud, viewpoint)
         print(f"a single view: {len(cloud)} points, viewpoint {viewpoint.tolist()}")
+    if args.profile:
+        profile_generate(generator, cloud, args.nums[0], generator.gripper_sdf is not None,
+                         viewpoint)
+        return
     print(f"{'grasps':>7} {'GrOpt':>6} {'mirror':>7} {'seconds':>8} {'ms/gradient':>12}")
     for num in args.nums:
         for gropt in (False, True):

@@ -3,7 +3,8 @@ scene check, from one 640 x 480 depth image, timed.
 
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_scene_plan.py \\
         --ckpt runs/acronym/grasp_ebm/checkpoints/last.ckpt --data data/acronym_subset \\
-        [--gripper-sdf runs/acronym/gripper_sdf/checkpoints/last.ckpt --gropt] [--repeats 3]
+        [--gripper-sdf runs/acronym/gripper_sdf/checkpoints/last.ckpt --gropt] [--repeats 3] \\
+        [sampler.precision=bfloat16 ...]
 
 The scene is the first of ``evaluate-scenes``' kind with five objects of the test split
 (seeded: the same scene every run), seen by its camera without noise. Prints the median wall
@@ -32,8 +33,12 @@ def main() -> None:
     p.add_argument("--objects", type=int, default=5)
     p.add_argument("--num-grasps", type=int, default=20, help="grasps per object")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="sampling settings over the checkpoint's by dotted name, e.g. "
+                        "sampler.precision=bfloat16")
     args = p.parse_args()
 
+    from vsigd.command_line import dotlist
     from vsigd.commands.evaluate_scenes import load_objects
     from vsigd.data.camera import pinhole_intrinsics
     from vsigd.data.scene_segmentation import scene_objects
@@ -50,7 +55,7 @@ def main() -> None:
     K = pinhole_intrinsics(*IMAGE_SIZE, FOV_DEG)
     generator = GraspGenerator.from_checkpoint(
         args.ckpt, args.gripper_sdf if args.gropt else None,
-        overrides={"gropt.enabled": bool(args.gropt)})
+        overrides={**dotlist(args.overrides), "gropt.enabled": bool(args.gropt)})
     plan, segment = [], []
     for r in range(args.repeats + 1):  # the first run warms up
         start = time.perf_counter()
@@ -63,7 +68,8 @@ def main() -> None:
             plan.append(end - middle)
     print(f"{len(scene.meshes)} objects on the table, {len(found.clouds)} found, "
           f"{len(result.object_ids)} grasps kept of {args.num_grasps} per object; torch threads "
-          f"{torch.get_num_threads()}, GrOpt {bool(args.gropt)}")
+          f"{torch.get_num_threads()}, GrOpt {bool(args.gropt)}, precision "
+          f"{generator.settings.sampler.precision}")
     print(f"generate_for_scene: {statistics.median(plan):.2f} s (median of {args.repeats}); "
           f"its segmentation alone {statistics.median(segment):.2f} s")
 

@@ -278,10 +278,11 @@ def test_a_view_checked_against_its_decoded_far_side(tiny_grasp_ebm_ckpt, tiny_d
 
 def test_a_support_plane_keeps_the_hand_above_the_table(cube_cloud):
     from vsigd.sampling.langevin import LangevinConfig
+    from vsigd.sampling.selection import TABLE_MARGIN_M
 
     # the cube stands on a table at z = -0.02; a grasp from the side (approach +x, closing
     # along y) at the cube's mid-height puts the palm's lower edge below the table; raised so
-    # that it sinks 3 mm (within the margin) or not at all, it clears the table
+    # that it sinks half the margin (within it) or not at all, it clears the table
     side = np.eye(4)
     side[:3, :3] = [[0, 0, 1.0], [1, 0, 0], [0, 1, 0]]
     side[:3, 3] = -side[:3, :3] @ gripper.PINCH_CENTRE
@@ -289,7 +290,7 @@ def test_a_support_plane_keeps_the_hand_above_the_table(cube_cloud):
     mid = gripper.lowest_heights(side[None], *table)[0]
     assert mid < -0.01
     grasps = np.stack([side, side, side])
-    grasps[1, 2, 3] -= mid + 0.003
+    grasps[1, 2, 3] -= mid + TABLE_MARGIN_M / 2
     grasps[2, 2, 3] -= mid
     assert feasible(cube_cloud, grasps, SelectionConfig()).tolist() == [True] * 3
     assert feasible(cube_cloud, grasps, SelectionConfig(), plane=table).tolist() == [
@@ -301,8 +302,8 @@ def test_a_support_plane_keeps_the_hand_above_the_table(cube_cloud):
                            selection=selection)
     on_table, _ = sample_with(_CountingFlat(), [cube_cloud], 4, prior_only, 8.0,
                               selection=selection, support_planes=[table])
-    assert (gripper.lowest_heights(plain[0], *table) < -0.005).any()
-    assert (gripper.lowest_heights(on_table[0], *table) >= -0.005).all()
+    assert (gripper.lowest_heights(plain[0], *table) < -TABLE_MARGIN_M).any()
+    assert (gripper.lowest_heights(on_table[0], *table) >= -TABLE_MARGIN_M).all()
     with pytest.raises(ValueError, match=r"support plane 0: expected \(normal \(3,\), offset\)"):
         sample_with(_CountingFlat(), [cube_cloud], 4, prior_only, 8.0,
                     support_planes=[(np.zeros(3), 0.0)])

@@ -61,8 +61,10 @@ class LangevinConfig:
     # the energy network's precision in the steps (``step_dtype``): "bfloat16" (autocast),
     # "float32", or "auto" (bfloat16 where the device computes it natively: a GPU that
     # supports it, a CPU with AVX512-BF16; else float32). The poses, the Lie maps, GrOpt and
-    # the final energies the grasps are ranked by stay float32.
-    precision: str = "float32"
+    # the final energies the grasps are ranked by stay float32. "auto": on 2 cores with
+    # AVX512-BF16 half the sampling time, the ACRONYM validation split's SR within -1.0 to
+    # +1.4 points of float32's (s.e. 0.5-0.7; docs/benchmarks.md, "The energy in bfloat16")
+    precision: str = "auto"
 
     def __post_init__(self):
         if not 0 < self.sigma_min <= self.sigma_max:
