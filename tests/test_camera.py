@@ -300,6 +300,35 @@ def test_table_filter_drops_hands_that_reach_below_the_table(box_on_table):
     assert (exact <= sampled + 1e-12).all() and (sampled - exact < 3e-3).all()
 
 
+def test_an_object_whose_grasps_all_reach_into_the_table_is_drawn_again_with_its_cost(
+        tiny_grasp_ebm_ckpt, box_on_table, monkeypatch):
+    """GrOpt without a table cost (its default) draws once more with TABLE_RESCUE_GAMMA where
+    none of the grasps clears the table; without GrOpt that object gets no grasp."""
+    from vsigd.grasping import TABLE_RESCUE_GAMMA
+
+    generator = GraspGenerator.from_checkpoint(tiny_grasp_ebm_ckpt)
+    weights = []
+
+    def stand_in(cloud, num, settings=None, **kwargs):  # hands 20 cm under or over the table
+        weights.append(settings.gropt.gamma_table)
+        T = np.tile(np.eye(4), (num, 1, 1))
+        T[:, :3, 3] = cloud.mean(axis=0) + [0.0, 0.0, 0.2 if weights[-1] > 0 else -0.2]
+        return T, np.zeros(num)
+
+    monkeypatch.setattr(generator, "generate", stand_in)
+    depth, _ = box_on_table
+    seen = {"depth": depth, "intrinsics": intrinsics(), "camera_pose": T_WORLD_CAMERA, "num": 4}
+    gropt = generator.settings.override({"gropt.enabled": True})
+    assert gropt.gropt.gamma_table == 0
+    kept = generator.generate_from_depth(**seen, settings=gropt)
+    assert weights == [0.0, 0.0, 0.0, TABLE_RESCUE_GAMMA]  # 1x, 2x, 4x the grasps, the rescue
+    assert len(kept.grasps_world) == 4 and (kept.grasps_world[:, 2, 3] > 0.1).all()
+    weights.clear()
+    with pytest.raises(ValueError, match="no grasp clears the table"):
+        generator.generate_from_depth(**seen, settings=gropt.override({"gropt.enabled": False}))
+    assert weights == [0.0, 0.0, 0.0]
+
+
 @pytest.mark.usefixtures("one_torch_thread")
 def test_grasps_from_depth_keep_the_hand_above_the_table(tiny_grasp_ebm_ckpt, box_on_table,
                                                          monkeypatch):

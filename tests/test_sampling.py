@@ -179,7 +179,7 @@ def test_gropt_lifts_fingertips_that_reach_into_the_table():
     table = torch.tensor([[0.0, 0.0, 1.0, 0.005]])  # z + 0.005 = height above the table
     tip = float(gripper.FINGERTIP_Z)
     T = _top_down_grasps([tip - 0.005 - d for d in (0.004, 0.007, 0.010)], [0.0] * 3)
-    config = GrOptConfig(gamma_collision=0.0, gamma_pinch=0.0)
+    config = GrOptConfig(gamma_collision=0.0, gamma_pinch=0.0, gamma_table=200.0)
     costs = GrOpt(analytic_gripper_sdf, config, S)
     before = costs.costs(T, points, table)["table"]
     # the cost is the collision cost's form of the hand's lowest point (exact at its vertices)

@@ -76,6 +76,10 @@ MIN_POINTS = 32
 # Rounds that refill dropped grasps sample 2x, then 4x the grasps asked for: where fewer than a
 # quarter clear the table, the plane, the pose or the model is at fault, not the sample size.
 MAX_TABLE_OVERSAMPLE = 4
+# GrOpt's table cost for an object none of whose grasps clears the table (a knife lying flat):
+# drawn once more with it, as the last resort (it costs SR where grasps clear anyway: GrOpt's
+# gamma_table, off by default); the collision cost's weight
+TABLE_RESCUE_GAMMA = 200.0
 
 
 class FrameWarning(UserWarning):
@@ -354,8 +358,10 @@ class GraspGenerator:
 
     def _generate_clear(self, cloud, num: int, T_camera_cloud, plane, generate_kwargs):
         """``generate``'s best ``num`` grasps for ``cloud`` that clear the table ``plane``
-        (camera frame; None: all grasps), from up to MAX_TABLE_OVERSAMPLE x as many candidates:
-        (grasps, scores, how many ranked above the last one kept were dropped)."""
+        (camera frame; None: all grasps), from up to MAX_TABLE_OVERSAMPLE x as many candidates,
+        and where none clears it and GrOpt refines without a table cost, once more with
+        TABLE_RESCUE_GAMMA: (grasps, scores, how many ranked above the last one kept were
+        dropped)."""
         factor = 1
         while True:
             grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
@@ -367,6 +373,12 @@ class GraspGenerator:
             if len(clear) >= num or factor >= MAX_TABLE_OVERSAMPLE:
                 break
             factor *= 2
+        if not len(clear) and settings.gropt.enabled and settings.gropt.gamma_table == 0:
+            generate_kwargs = {**generate_kwargs, "settings": settings.override(
+                {"gropt.gamma_table": TABLE_RESCUE_GAMMA})}
+            grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
+            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane,
+                                                settings.selection.table_margin))
         kept = clear[:num]
         dropped = (kept[-1] + 1 if len(kept) == num else len(grasps)) - len(kept)
         message = (f"{dropped} of the {len(grasps)} grasps sampled put the hand more than "

@@ -58,9 +58,12 @@ class GrOptConfig:
     # grasps GrOpt refines on the ACRONYM validation views hold (docs/journal, "The far side
     # of a single view")
     far_side: bool = True
-    # with a support plane: the table cost's weight; the collision cost's until a tabletop
-    # evaluation chooses one
-    gamma_table: float = 200.0
+    # with a support plane: the table cost's weight. 0: lifting candidates off the table lifts
+    # them off a flat object too (they close on nothing); on the ACRONYM validation split's
+    # table tops GrOpt held 0.369 at 0, 0.324 at 50 and 0.282 at 200 (docs/journal, "GrOpt's
+    # table cost"). An object whose grasps all reach into the table is drawn again with
+    # TABLE_RESCUE_GAMMA (vsigd.grasping)
+    gamma_table: float = 0.0
 
     def __post_init__(self):
         for name in ("beta", "gamma_collision", "gamma_pinch", "near_margin", "gamma_table"):
