@@ -3,7 +3,7 @@
 The grasp model learns objects turned about the vertical only (``rotate: z``): ACRONYM's
 objects come upright, and so do a robot's clouds in a z-up world. On a table an object rests
 in any of its stable poses: a mug or a bottle on its side, a bowl upside down. Such a cloud is
-one the model never saw, and its grasps fail (a lying mug: 0.10 of them hold, the same mug
+one the model never saw, and its grasps fail (a lying mug: 0.06 of them hold, the same mug
 upright 1.0; docs/journal, "The side an object rests on").
 
 So a cloud on a known support plane is tried tipped onto each side: upright as seen, upside
@@ -11,11 +11,14 @@ down, and with each end of its two horizontal principal axes turned up (the long
 lying bottle, the axis of a lying mug), each rotation about the cloud's centre. A short pilot
 draw (``PILOT_GRASPS`` candidates of each, no selection, GrOpt or critic) scores every side by
 the energy of its best candidates, and the full draw runs on the lowest side where it beats
-the side as seen by ``GraspSettings.resting_side_margin`` (the energy tells a lying bottle
-from an upright one by 5-13, but upright from upside down only within about 4); its grasps
-are turned back into the cloud's frame. The support plane, the viewpoint and the
+the side as seen by ``GraspSettings.resting_side_margin`` (the true side of most lying
+bottles and mugs scores 1-13 lower, but upside down steals an upright object by up to 4); its
+grasps are turned back into the cloud's frame. The support plane, the viewpoint and the
 other clouds of the request turn with it, so the table stays under the object and the
 selection's checks are those of the cloud as seen.
+
+An option, off by default (``GraspSettings.resting_side_search``): on the ACRONYM table tops
+it held 1.8 points more on validation and 0.2 on test, for half again the sampling time.
 """
 
 from __future__ import annotations
