@@ -6,10 +6,10 @@ import torch
 from sampling_helpers import sample_with
 
 from vsigd.geometry import gripper
-from vsigd.geometry.transforms import transform_points
+from vsigd.geometry.transforms import plane_in_frame, transform_points
 from vsigd.sampling.langevin import LangevinConfig
 from vsigd.sampling.oracle import OracleEnergy
-from vsigd.sampling.resting_side import side_rotations, turned_plane
+from vsigd.sampling.resting_side import side_rotations
 
 S = 8.0  # translation scale
 
@@ -76,7 +76,7 @@ def test_side_rotations_tip_each_horizontal_axis_up_and_turn_the_plane_with_the_
     for A in turns:  # rigid, about the cloud's centre
         np.testing.assert_allclose(A[:3, :3] @ A[:3, :3].T, np.eye(3), atol=1e-12)
         np.testing.assert_allclose(transform_points(A, lying).mean(0), lying.mean(0), atol=1e-12)
-        normal, offset = turned_plane((np.array([0.0, 0, 1]), 0.015), A)
+        normal, offset = plane_in_frame((np.array([0.0, 0, 1]), 0.015), A)
         on_plane = np.array([[0.1, 0.2, -0.015], [-0.3, 0.05, -0.015]])
         np.testing.assert_allclose(transform_points(A, on_plane) @ normal + offset, 0, atol=1e-12)
 

@@ -64,7 +64,7 @@ import numpy as np
 
 from vsigd.data.pointcloud_files import validate_point_cloud
 from vsigd.geometry import gripper
-from vsigd.geometry.transforms import invert, transform_points
+from vsigd.geometry.transforms import invert, plane_in_frame, transform_points
 from vsigd.sampling.grasp_sampler import sample_grasps
 from vsigd.sampling.selection import TABLE_MARGIN_M
 from vsigd.sampling.settings import CRITIC_GUIDANCE, GraspRequest, GraspSettings
@@ -362,23 +362,23 @@ class GraspGenerator:
         and where none clears it and GrOpt refines without a table cost, once more with
         TABLE_RESCUE_GAMMA: (grasps, scores, how many ranked above the last one kept were
         dropped)."""
+        if plane is None:
+            return (*self.generate(cloud, num, **generate_kwargs), 0)
+        settings = generate_kwargs.get("settings") or self.settings
+
+        def draw(count, **changes):  # (grasps, scores, indices of those clear of the table)
+            grasps, energies = self.generate(cloud, count, **{**generate_kwargs, **changes})
+            return grasps, energies, np.flatnonzero(clears_table(
+                T_camera_cloud @ grasps, plane, settings.selection.table_margin))
+
         factor = 1
-        while True:
-            grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
-            if plane is None:
-                return grasps, energies, 0
-            settings = generate_kwargs.get("settings") or self.settings
-            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane,
-                                                settings.selection.table_margin))
-            if len(clear) >= num or factor >= MAX_TABLE_OVERSAMPLE:
-                break
+        grasps, energies, clear = draw(num)
+        while len(clear) < num and factor < MAX_TABLE_OVERSAMPLE:
             factor *= 2
+            grasps, energies, clear = draw(num * factor)
         if not len(clear) and settings.gropt.enabled and settings.gropt.gamma_table == 0:
-            generate_kwargs = {**generate_kwargs, "settings": settings.override(
-                {"gropt.gamma_table": TABLE_RESCUE_GAMMA})}
-            grasps, energies = self.generate(cloud, num * factor, **generate_kwargs)
-            clear = np.flatnonzero(clears_table(T_camera_cloud @ grasps, plane,
-                                                settings.selection.table_margin))
+            grasps, energies, clear = draw(num * factor, settings=settings.override(
+                {"gropt.gamma_table": TABLE_RESCUE_GAMMA}))
         kept = clear[:num]
         dropped = (kept[-1] + 1 if len(kept) == num else len(grasps)) - len(kept)
         message = (f"{dropped} of the {len(grasps)} grasps sampled put the hand more than "
@@ -403,12 +403,6 @@ def evaluation_mode(module):
         yield module
     finally:
         module.train(was_training)
-
-
-def plane_in_frame(plane, T_frame_camera: np.ndarray) -> tuple[np.ndarray, float]:
-    """A plane (normal, offset) of the camera frame in the frame of ``T_frame_camera``."""
-    normal = T_frame_camera[:3, :3] @ np.asarray(plane[0], dtype=np.float64)
-    return normal, float(plane[1]) - float(normal @ T_frame_camera[:3, 3])
 
 
 def viewpoint_array(value) -> np.ndarray:

@@ -59,6 +59,13 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
+def plane_in_frame(plane, T_frame_source: np.ndarray) -> tuple[np.ndarray, float]:
+    """A plane (normal, offset), ``x @ normal + offset = 0`` for points x of the source frame,
+    in the frame of ``T_frame_source`` (4, 4)."""
+    normal = T_frame_source[:3, :3] @ np.asarray(plane[0], dtype=np.float64)
+    return normal, float(plane[1]) - float(normal @ T_frame_source[:3, 3])
+
+
 def make_transform(R: np.ndarray | None = None, t=None) -> np.ndarray:
     """A (4, 4) transform from a rotation matrix and a translation."""
     T = np.eye(4)

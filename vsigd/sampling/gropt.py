@@ -153,6 +153,8 @@ class GrOpt(nn.Module):
 
     def forward(self, T: torch.Tensor, points: torch.Tensor,
                 planes: torch.Tensor | None = None) -> torch.Tensor:
+        if not self.config.gamma_table:  # weighed by 0 (the default): not computed
+            planes = None
         c = self.costs(T, points, planes)
         return (self.config.gamma_collision * c["collision"]
                 + self.config.gamma_pinch * c["pinch"]

@@ -26,8 +26,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from trimesh.transformations import rotation_matrix
 
-from vsigd.geometry.transforms import invert, transform_points
+from vsigd.geometry.transforms import invert, plane_in_frame, transform_points
 
 # candidates drawn per side in the pilot, and how many of the lowest energies score it: six
 # sides of 32 are half the candidates of a single view's draw of 50 grasps (8 each); the
@@ -46,27 +47,14 @@ def side_rotations(cloud: np.ndarray, up: np.ndarray) -> np.ndarray:
     flat = flat - np.outer(flat @ up, up)
     _, vectors = np.linalg.eigh(flat.T @ flat)
     major, minor = vectors[:, 2], vectors[:, 1]  # the two largest: both lie in the plane
-    turns = [np.eye(3), _rotation(major, np.pi)]
-    for axis in (major, -major, minor, -minor):
-        turns.append(_rotation(np.cross(axis, up), np.pi / 2))  # takes ``axis`` to ``up``
+    turns = [np.eye(3), rotation_matrix(np.pi, major)[:3, :3]]
+    for axis in (major, -major, minor, -minor):  # a quarter turn taking ``axis`` to ``up``
+        turns.append(rotation_matrix(np.pi / 2, np.cross(axis, up))[:3, :3])
     out = np.tile(np.eye(4), (len(turns), 1, 1))
     for k, R in enumerate(turns):
         out[k, :3, :3] = R
         out[k, :3, 3] = centre - R @ centre
     return out
-
-
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """The rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
-    axis = axis / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
-
-
-def turned_plane(plane, A: np.ndarray):
-    """The plane (normal, offset) of points x, as seen after the turn ``A`` (4 x 4) moved them."""
-    normal = A[:3, :3] @ np.asarray(plane[0], dtype=np.float64)
-    return normal, float(plane[1]) - float(normal @ A[:3, 3])
 
 
 def turned_request(request, index: int, A: np.ndarray, **changes):
@@ -84,7 +72,7 @@ def turned_request(request, index: int, A: np.ndarray, **changes):
         [None if request.viewpoints[index] is None else
          transform_points(A, np.asarray(request.viewpoints[index])[None])[0]],
         support_planes=None if planes is None else
-        [None if planes[index] is None else turned_plane(planes[index], A)],
+        [None if planes[index] is None else plane_in_frame(planes[index], A)],
         obstacle_clouds=moved(request.obstacle_clouds), **changes)
 
 
