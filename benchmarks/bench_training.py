@@ -41,7 +41,7 @@ def _time_steps(step, steps: int, warmup: int) -> float:
     return statistics.median(times)
 
 
-def grasp_ebm_step(data_root: str | None, autocast: bool = False):
+def grasp_ebm_step(data_root: str | None, autocast: bool = False, workers: int = 0):
     from vsigd.geometry import se3
     from vsigd.nets.grasp_energy import GraspEnergyNet
     from vsigd.tasks.grasp_ebm import GraspEBMTask
@@ -61,7 +61,7 @@ def grasp_ebm_step(data_root: str | None, autocast: bool = False):
         from vsigd.data.grasp_data import GraspDataModule
 
         dm = GraspDataModule(data_root, batch_size=B, num_grasps=G,
-                             num_points=data["num_points"], repeats=1000)
+                             num_points=data["num_points"], repeats=1000, num_workers=workers)
         dm.setup("fit")
         batches = iter(dm.train_dataloader())
         make = lambda: next(batches)  # noqa: E731

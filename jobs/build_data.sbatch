@@ -11,7 +11,8 @@
 # Variables: OUT (dataset folder on a shared filesystem, required), CONFIG (default
 # configs/data/acronym.yaml), ROOT (ACRONYM root, for the acronym config), EXTRA (more key=value
 # overrides), DRY_RUN=1 (print the resolved config instead of building; used by the tests).
-# 8872 ACRONYM objects at ~2-3 s each on one core: 64 tasks x 4 cores take ~2 h.
+# Measured ~1 core-second per object (the subset's 153 in 79 s on 2 workers; docs/cluster.md):
+# 8872 objects are ~2.5 core-hours, minutes for 64 tasks x 4 cores; the limit leaves room.
 #SBATCH --job-name=vsigd-data
 #SBATCH --cpus-per-task=4
 #SBATCH --mem-per-cpu=2G

@@ -5,8 +5,12 @@ What it adds to LightningCLI:
   config), ``checkpoints/last.ckpt`` and the best checkpoint by the task's monitored metric,
   ``logs/version_<n>/metrics.csv`` (one per attempt, so a resumed run keeps the earlier ones;
   ``vsigd.utils.runs.read_metrics`` joins them) and offline wandb files. A rerun (or a SLURM
-  requeue) of ``fit`` with the same ``run_dir`` resumes from ``last.ckpt`` instead of starting
-  over; ``run_dir/COMPLETED`` marks a run whose ``fit`` finished.
+  requeue) of ``fit`` with the same ``run_dir`` resumes from the newer of ``last.ckpt`` and the
+  mid-epoch ``hpc_ckpt_<n>.ckpt`` SLURM's SIGUSR1 makes Lightning write, instead of starting
+  over (a checkpoint of another stage or network is refused, naming both);
+  ``run_dir/COMPLETED`` marks a run whose ``fit`` finished.
+- DDP (``trainer.strategy=ddp``): each rank its own seed once the ranks exist
+  (``DistinctRankSeeds``) and its own objects (vsigd.data.distributed); docs/cluster.md.
 - Loggers: CSV always (plain files, read by the evaluator and tests) plus wandb when
   ``wandb: true`` (the default): offline unless ``WANDB_MODE=online``, so no account is needed.
 - OmegaConf interpolation in configs (``parser_mode="omegaconf"``); unknown keys are errors
@@ -18,19 +22,27 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import random
 import warnings
 from pathlib import Path
 
 import lightning as L
+import numpy as np
+import torch
 from lightning.pytorch import Trainer
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI, SaveConfigCallback
 from lightning.pytorch.loggers import CSVLogger
 
+from vsigd.tasks.checkpoints import check_resumable
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
 # Resuming writes into the run's own checkpoint folder by design.
 warnings.filterwarnings("ignore", message=r"Checkpoint directory .* exists and is not empty")
+# Training items are fresh random draws (vsigd.data.items.ObjectItems), so an epoch resumed from
+# a mid-epoch checkpoint (SLURM's SIGUSR1) draws new ones for its remaining steps: no data
+# loader state is needed to carry on.
+warnings.filterwarnings("ignore", message=r"You're resuming from a checkpoint that ended before")
 # vsigd.cli hands LightningCLI its arguments (key=value rewritten as options) on purpose.
 warnings.filterwarnings("ignore", message=r"LightningCLI's args parameter is intended")
 
@@ -70,6 +82,30 @@ class MarkCompleted(L.Callback):
         if trainer.is_global_zero and not trainer.interrupted and not trainer.fast_dev_run:
             write_json_atomic(self.path, {"epoch": trainer.current_epoch,
                                           "global_step": trainer.global_step})
+
+
+class DistinctRankSeeds(L.Callback):
+    """Under DDP every process starts from the same seed (``seed_everything``); this moves each
+    rank's random streams apart (seed + rank) once the ranks exist, so they draw their own
+    cloud subsets, rotations and DSM noise instead of the same ones. The networks' initial
+    weights are unaffected: DDP copies rank 0's to the others. One process keeps its seed."""
+
+    def setup(self, trainer, pl_module, stage):
+        if trainer.world_size > 1:
+            seed = torch.initial_seed() + trainer.global_rank
+            torch.manual_seed(seed)
+            np.random.seed(seed % 2**32)
+            random.seed(seed)
+
+
+def resume_checkpoint(run_dir: Path) -> Path | None:
+    """The checkpoint a rerun of ``fit`` in ``run_dir`` resumes from: the newer of
+    ``checkpoints/last.ckpt`` (written at every epoch's end) and Lightning's
+    ``hpc_ckpt_<n>.ckpt`` (written mid-epoch when SLURM sends SIGUSR1 before a time limit or a
+    preemption, jobs/train.sbatch), or None for a new run."""
+    found = [p for p in [run_dir / "checkpoints" / "last.ckpt", *run_dir.glob("hpc_ckpt_*.ckpt")]
+             if p.is_file()]
+    return max(found, key=lambda p: p.stat().st_mtime_ns, default=None)
 
 
 def is_completed(run_dir) -> bool:
@@ -123,17 +159,18 @@ class VSIGDCLI(LightningCLI):
         callbacks = list(trainer_cfg.get("callbacks") or [])
         if not any(isinstance(c, ModelCheckpoint) for c in callbacks):
             callbacks.extend(run_checkpoints(run_dir, self.model))
-        callbacks.append(MarkCompleted(run_dir))
+        callbacks += [MarkCompleted(run_dir), DistinctRankSeeds()]
         kwargs["callbacks"] = callbacks
         return super().instantiate_trainer(**kwargs)
 
     def before_fit(self):
         cfg = self.config_init["fit"]
         (self._run_dir() / COMPLETED).unlink(missing_ok=True)  # set again when this fit ends
-        last = self._run_dir() / "checkpoints" / "last.ckpt"
-        if cfg.get("ckpt_path") is None and last.is_file() and not self.trainer.fast_dev_run:
-            print(f"resuming from {last}")
-            cfg["ckpt_path"] = str(last)
+        resume = resume_checkpoint(self._run_dir())
+        if cfg.get("ckpt_path") is None and resume and not self.trainer.fast_dev_run:
+            check_resumable(resume, self.model)
+            print(f"resuming from {resume}")
+            cfg["ckpt_path"] = str(resume)
 
 
 class _DropAdvert(logging.Filter):

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import itertools
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,21 @@ def due(trainer, every_n_epochs: int) -> bool:
     """True on rank zero at the end of every ``every_n_epochs``-th epoch (not sanity checks)."""
     return (not trainer.sanity_checking and trainer.is_global_zero
             and (trainer.current_epoch + 1) % every_n_epochs == 0)
+
+
+def log_on_rank_zero(trainer, pl_module, what: str, metrics: dict) -> None:
+    """Log the metrics of a validation callback that ran on rank zero alone (``due``), and print
+    them on one line naming the rank and epoch (the job's log then shows each validation once).
+
+    Lightning advises ``sync_dist`` for epoch-level metrics under DDP; these were computed once,
+    on rank zero, so there is nothing to gather and the advice is silenced for their keys."""
+    for key in metrics:
+        warnings.filterwarnings(
+            "ignore", message=rf"It is recommended to use `self.log\('{re.escape(key)}'")
+    pl_module.log_dict(metrics, rank_zero_only=True)
+    summary = ", ".join(f"{key} {value:.4g}" for key, value in metrics.items())
+    print(f"[rank {trainer.global_rank}] epoch {trainer.current_epoch} {what}: {summary}",
+          flush=True)
 
 
 def preview_path(trainer, name: str) -> Path:

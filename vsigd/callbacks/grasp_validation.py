@@ -14,7 +14,13 @@ from __future__ import annotations
 import lightning as L
 import numpy as np
 
-from vsigd.callbacks.common import due, log_figure, log_objects3d, preview_path
+from vsigd.callbacks.common import (
+    due,
+    log_figure,
+    log_objects3d,
+    log_on_rank_zero,
+    preview_path,
+)
 from vsigd.data.objects import read_object
 from vsigd.grasping import GraspGenerator
 from vsigd.metrics.emd import emd_episodes
@@ -56,8 +62,9 @@ class GraspValidationCallback(L.Callback):
                 panels.append({"title": f"{obj.object_id}\nSR {result.success_rate:.2f}",
                                "mesh": obj.mesh, "grasps": G, "success": result.success,
                                "cloud": cloud})
-        pl_module.log_dict({"val/sr": float(np.mean(srs)), "val/emd": float(np.nanmean(emds)),
-                            "val/emd_self": float(np.nanmean(floors))}, rank_zero_only=True)
+        log_on_rank_zero(trainer, pl_module, "simulated grasps",
+                         {"val/sr": float(np.mean(srs)), "val/emd": float(np.nanmean(emds)),
+                          "val/emd_self": float(np.nanmean(floors))})
         path = plot_grasp_panels(panels, preview_path(trainer, "grasps"))
         log_figure(trainer, "val/grasps", path)
         log_objects3d(trainer, "val/grasps_3d",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import lightning as L
 import numpy as np
 
-from vsigd.callbacks.common import due, log_figure, preview_path
+from vsigd.callbacks.common import due, log_figure, log_on_rank_zero, preview_path
 from vsigd.data.objects import read_object
 from vsigd.plots.shapes import plot_reconstructions
 from vsigd.shape.evaluate import evaluate_reconstruction
@@ -47,6 +47,6 @@ class ReconstructionCallback(L.Callback):
         if ok:
             metrics["val/cd_mm"] = float(np.mean([r["cd"] for r in ok]) * 1e3)
             metrics["val/uhd_mm"] = float(np.mean([r["uhd"] for r in ok]) * 1e3)
-        pl_module.log_dict(metrics, rank_zero_only=True)
+        log_on_rank_zero(trainer, pl_module, "reconstructions", metrics)
         path = plot_reconstructions(items, preview_path(trainer, "recon"))
         log_figure(trainer, "val/reconstructions", path)

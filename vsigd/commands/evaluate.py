@@ -23,6 +23,11 @@ object's labelled successes replayed, "label-replay" (with ACRONYM's FleX labels
 of this evaluator, the SR its simulator gives grasps FleX holds; with labels this simulator made,
 as the demo's, only a consistency check; --no-reference drops it). A method left out is named
 in the report with the reason. See vsigd.evaluation.report for the files.
+
+Each object's rows are kept in ``<out>/finished/`` as it ends: an evaluation killed halfway,
+rerun with the same command, evaluates only the objects left (vsigd.evaluation.finished). The
+objects of a damaged shard are left out, named with the shard in the log, ``summary.json`` and
+``index.html``, and the others evaluated.
 """
 
 from __future__ import annotations
@@ -154,8 +159,24 @@ def check_config(cfg):
             raise FileNotFoundError(f"--{key.replace('_', '-')} {path} does not exist")
 
 
+# options that change how an evaluation runs, not what an object's rows hold
+NOT_RESULTS = ("out", "workers", "limit", "progress", "dry_run", "render_objects", "config")
+
+
+def resume_settings(cfg) -> dict:
+    """What an evaluation's finished objects depend on: its settings, and the size and time of
+    each checkpoint file (a model retrained under the same path gives other results)."""
+    settings = {k: v for k, v in cfg.clone().as_dict().items() if k not in NOT_RESULTS}
+    for key in ("ckpt", "gripper_sdf", "critic", "baseline_ckpt"):
+        if cfg.get(key):
+            stat = Path(cfg[key]).stat()
+            settings[f"{key}_file"] = f"{stat.st_size} bytes, modified {stat.st_mtime_ns}"
+    return settings
+
+
 def main(argv=None) -> int:
-    from vsigd.data.shards import load_manifest, split_objects
+    from vsigd.data.shards import describe_skipped, load_manifest, readable_objects
+    from vsigd.evaluation.finished import FinishedObjects
     from vsigd.evaluation.report import format_category_table, format_table, write_report
     from vsigd.evaluation.runner import evaluate_objects, plan_settings
 
@@ -164,7 +185,10 @@ def main(argv=None) -> int:
         cfg = parser.parse(argv)
         check_config(cfg)
         simulator_config = cl.sim_config(cfg)
-        objects = split_objects(load_manifest(cfg.data), cfg.split)[: cfg.limit]
+        objects, skipped = readable_objects(cfg.data, load_manifest(cfg.data), cfg.split,
+                                            cfg.limit)
+        if skipped:
+            print(f"warning: {describe_skipped(cfg.data, skipped)}", file=sys.stderr)
         if not objects:
             raise ValueError(f"{cfg.data}: split {cfg.split!r} has no usable objects")
         settings = plan_settings(cfg.num_points, cfg.partial_views if cfg.partial else 0,
@@ -184,19 +208,30 @@ def main(argv=None) -> int:
         return 1
     from vsigd.sim import GraspSimulator
 
+    try:
+        finished = FinishedObjects(cfg.out, resume_settings(cfg))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     cl.save_config(parser, cfg, Path(cfg.out) / cl.CONFIG_NAME)
     start = time.perf_counter()
-    rows, panels = evaluate_objects(cfg.data, cfg.split, methods.methods, settings,
-                                    cfg.num_grasps, GraspSimulator(simulator_config),
-                                    cfg.workers, cfg.limit, progress=cfg.progress,
-                                    render_objects=cfg.render_objects, seed=cfg.seed,
-                                    far_side=cfg.mirror)
+    result = evaluate_objects(cfg.data, cfg.split, methods.methods, settings, cfg.num_grasps,
+                              GraspSimulator(simulator_config), cfg.workers, cfg.limit,
+                              progress=cfg.progress, render_objects=cfg.render_objects,
+                              seed=cfg.seed, far_side=cfg.mirror, finished=finished)
+    if result.resumed:
+        print(f"{result.resumed} object(s) finished by an earlier attempt read from "
+              f"{finished.folder}")
+    if len(result.skipped) > len(skipped):  # damaged inside, found as they were read
+        print(f"warning: {describe_skipped(cfg.data, result.skipped[len(skipped):])}",
+              file=sys.stderr)
     config = cfg.clone().as_dict()
     config.pop("config", None)
     config["seconds"] = time.perf_counter() - start
     config["simulator"] = simulator_config.to_dict()
     config["sampling"] = methods.sampling  # the settings in effect, the checkpoint's included
-    summary = write_report(cfg.out, rows, methods.missing, config, panels)
+    summary = write_report(cfg.out, result.rows, methods.missing, config, result.panels,
+                           skipped=result.skipped)
     print(format_table(summary["groups"], methods.missing))
     if len({g["category"] for g in summary["per_category"]}) > 1:
         print("\nSR per object category\n" + format_category_table(summary["per_category"]))

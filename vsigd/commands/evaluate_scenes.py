@@ -80,9 +80,9 @@ def check_config(cfg):
 def load_objects(root, split: str, limit):
     """(meshes, names, masses, frictions) of the split's objects."""
     from vsigd.data.objects import read_object
-    from vsigd.data.shards import ShardReader, load_manifest, split_objects
+    from vsigd.data.shards import ShardReader, load_manifest, sound_objects
 
-    objects = split_objects(load_manifest(root), split)[:limit]
+    objects = sound_objects(root, load_manifest(root), split, limit)
     if not objects:
         raise ValueError(f"{root}: split {split!r} has no usable objects")
     reader = ShardReader(root)

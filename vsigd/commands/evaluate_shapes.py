@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     from tqdm.auto import tqdm
 
     from vsigd.data.objects import read_object
-    from vsigd.data.shards import ShardReader, load_manifest, split_objects
+    from vsigd.data.shards import ShardReader, load_manifest, sound_objects
     from vsigd.evaluation.report import rows_to_csv
     from vsigd.plots.shapes import plot_category_reconstructions
     from vsigd.shape.evaluate import evaluate_reconstruction
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
             raise ValueError("--num-points none and no --view: nothing to evaluate")
         args.ckpt = [_named_checkpoint(c) for c in args.ckpt]
         models = {name: load_task(path, "shape_vae").net.eval() for name, path in args.ckpt}
-        objects = split_objects(load_manifest(args.data), args.split)[: args.limit]
+        objects = sound_objects(args.data, load_manifest(args.data), args.split, args.limit)
         if not objects:
             raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
     except (OSError, ValueError) as e:

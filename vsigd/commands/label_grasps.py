@@ -106,14 +106,20 @@ def main(argv=None) -> int:
 
     from vsigd.data.critic_data import EXTRA_KINDS, read_extra_labels, write_extra_labels
     from vsigd.data.objects import read_object
-    from vsigd.data.shards import ShardReader, load_manifest, split_objects
+    from vsigd.data.shards import (
+        ShardReader,
+        describe_skipped,
+        load_manifest,
+        readable_objects,
+        skip_record,
+    )
 
     parser = build_parser()
     try:
         args = parser.parse(argv)
         check_args(args)
         manifest = load_manifest(args.data)
-        objects = split_objects(manifest, args.split)[: args.limit]
+        objects, skipped = readable_objects(args.data, manifest, args.split, args.limit)
         if not objects:
             raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
         settings = settings_of(args, manifest)
@@ -147,7 +153,11 @@ def main(argv=None) -> int:
     bar = tqdm(todo, desc=f"label-grasps {args.split}", unit="object",
                disable=not args.progress)
     for index, object_id, shard in bar:
-        obj = read_object(reader.group(shard, object_id), object_id)
+        try:
+            obj = read_object(reader.group(shard, object_id), object_id)
+        except (OSError, KeyError) as e:  # damaged inside: the quick check cannot see it
+            skipped.append(skip_record(object_id, shard, f"shard {shard}: {e}"))
+            continue
         grasps, kind = candidates(obj, index, args, generator)
         success = np.zeros(len(grasps), bool)
         if len(grasps):
@@ -158,10 +168,14 @@ def main(argv=None) -> int:
         write_extra_labels(args.out, labels, settings)
         bar.set_postfix(success_rates(labels, [o for o, _ in objects]))
     reader.close()
-    rates = success_rates(labels, [o for o, _ in objects])
-    print(f"wrote {args.out}: {sum(len(labels[o]['success']) for o, _ in objects)} grasps on "
-          f"{len(objects)} objects; simulated success rate "
+    done = [o for o, _ in objects if o in labels]
+    rates = success_rates(labels, done)
+    print(f"wrote {args.out}: {sum(len(labels[o]['success']) for o in done)} grasps on "
+          f"{len(done)} objects; simulated success rate "
           + ", ".join(f"{k} {rates.get(k, '-')}" for k in EXTRA_KINDS))
+    if skipped:
+        print(f"warning: {describe_skipped(args.data, skipped)}; rerun the same command once "
+              "they are rebuilt to label them", file=sys.stderr)
     return 0
 
 

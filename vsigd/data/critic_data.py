@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from vsigd.data.grasp_data import RefitCollate, ViewNoise, grasp_item
 from vsigd.data.items import CloudSpec, ObjectItems, SplitDataModule, rotation_kind
-from vsigd.data.shards import ShardReader, load_manifest, split_objects
+from vsigd.data.shards import ShardReader, load_manifest, sound_objects
 from vsigd.geometry import gripper
 from vsigd.utils.files import atomic_path
 
@@ -134,7 +134,7 @@ class GraspCriticDataset(ObjectItems):
             raise ValueError(f"extra_fraction must be in [0, 1], got {extra_fraction}")
         manifest = load_manifest(root)
         self.view_noise = ViewNoise(root, manifest, view_noise)
-        objects = split_objects(manifest, split)
+        objects = sound_objects(root, manifest, split)
         self.extra = extra or {}
         counts = [manifest["objects"][oid].get("counts", {}).get("grasps", 1)
                   + len(self.extra.get(oid, {}).get("success", ())) for oid, _ in objects]
@@ -185,7 +185,7 @@ class GraspCriticDataset(ObjectItems):
         labels = np.concatenate([np.ones(len(grasps[0]), bool), np.zeros(len(grasps[1]), bool)])
         return cloud, np.concatenate(grasps), labels
 
-    def __getitem__(self, index: int) -> dict:
+    def _item(self, index: int) -> dict:
         object_id, shard = self.objects[index % len(self.objects)]
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)

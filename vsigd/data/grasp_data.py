@@ -29,7 +29,7 @@ from vsigd.data.items import (
     random_rotation,
     rotation_kind,
 )
-from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
+from vsigd.data.shards import ShardReader, load_manifest, read_normalization, sound_objects
 from vsigd.geometry.normalization import Normalization
 
 
@@ -95,7 +95,7 @@ class GraspDataset(ObjectItems):
                  seed: int = 0, view_noise: float = 0.0, table_prob: float = 0.0):
         manifest = load_manifest(root)
         self.view_noise = ViewNoise(root, manifest, view_noise)
-        objects = split_objects(manifest, split)
+        objects = sound_objects(root, manifest, split)
         counts = _successes(root, manifest, objects)
         self.skipped = [oid for (oid, _), n in zip(objects, counts, strict=True) if n == 0]
         self.objects = [o for o, n in zip(objects, counts, strict=True) if n > 0]
@@ -164,7 +164,7 @@ class GraspDataset(ObjectItems):
             cloud, grasps = cloud @ T[:3, :3].T + T[:3, 3], T @ grasps
         return cloud, grasps, table is not None
 
-    def __getitem__(self, index: int) -> dict:
+    def _item(self, index: int) -> dict:
         object_id, shard = self.objects[index % len(self.objects)]
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)

@@ -12,6 +12,8 @@ import torch
 from scipy.spatial.transform import Rotation
 from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
+from vsigd.data.distributed import ObjectSampler
+
 CLOUDS = ("full", "partial", "mixed")
 
 
@@ -50,10 +52,21 @@ def random_rotation(rng: np.random.Generator, kind: str = "so3") -> np.ndarray:
 
 class ObjectItems(Dataset):
     """Items drawn from a split's objects, ``repeats`` per object per epoch; subclasses set
-    ``objects``, ``repeats``, ``seed`` and ``training``."""
+    ``objects``, ``repeats``, ``seed``, ``training`` and ``reader`` (a ShardReader), and make
+    item ``index`` in ``_item``."""
 
     def __len__(self):
         return len(self.objects) * self.repeats
+
+    def __getitem__(self, index: int) -> dict:
+        try:
+            return self._item(index)
+        except (OSError, KeyError) as e:  # a shard damaged inside: the quick check passed it
+            object_id, shard = self.objects[index % len(self.objects)]
+            root = self.reader.root
+            raise OSError(f"object {object_id} of shard {root / 'shards' / shard} could not be "
+                          f"read ({e}); check the dataset with `python -m data_prep inspect "
+                          f"{root}`") from e
 
     def _rng(self, index: int) -> np.random.Generator:
         if self.training:  # fresh randomness every epoch, reproducible under seed_everything
@@ -111,14 +124,21 @@ class SplitDataModule(L.LightningDataModule):
         if stage in ("test", "predict", None):
             self.test_set = self._dataset("test")
 
-    def _loader(self, dataset, shuffle: bool):
+    def _loader(self, dataset, shuffle: bool, sampler=None):
         h = self.hparams
-        return DataLoader(dataset, batch_size=h.batch_size, shuffle=shuffle,
-                          num_workers=h.num_workers, collate_fn=self.collate if shuffle else None,
+        training = shuffle or sampler is not None
+        return DataLoader(dataset, batch_size=h.batch_size, shuffle=shuffle, sampler=sampler,
+                          num_workers=h.num_workers, collate_fn=self.collate if training else None,
                           persistent_workers=h.num_workers > 0)
 
     def train_dataloader(self):
-        return self._loader(self.train_set, shuffle=True)
+        trainer = getattr(self, "trainer", None)
+        if trainer is None or trainer.world_size == 1:
+            return self._loader(self.train_set, shuffle=True)
+        # DDP: each rank its own objects (vsigd.data.distributed); Lightning keeps this sampler
+        sampler = ObjectSampler(self.train_set, trainer.world_size, trainer.global_rank,
+                                seed=self.hparams.seed)
+        return self._loader(self.train_set, shuffle=False, sampler=sampler)
 
     def val_dataloader(self):
         return self._loader(self.val_set, shuffle=False)

@@ -22,7 +22,7 @@ from vsigd.data.items import (  # noqa: F401
     random_rotation,
     rotation_kind,
 )
-from vsigd.data.shards import ShardReader, load_manifest, read_normalization, split_objects
+from vsigd.data.shards import ShardReader, load_manifest, read_normalization, sound_objects
 from vsigd.geometry.normalization import Normalization
 
 
@@ -56,7 +56,7 @@ class ShapeSDFDataset(ObjectItems):
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0, stretch: float = 0.0):
         self.root = root
-        self.objects = split_objects(load_manifest(root), split)
+        self.objects = sound_objects(root, load_manifest(root), split)
         if not self.objects:
             raise ValueError(f"{root}: split {split!r} has no usable objects")
         self.reader = ShardReader(root)
@@ -69,7 +69,7 @@ class ShapeSDFDataset(ObjectItems):
         self.repeats, self.seed, self.stretch = repeats, seed, stretch
         self.training = split == "train"
 
-    def __getitem__(self, index: int) -> dict:
+    def _item(self, index: int) -> dict:
         object_id, shard = self.objects[index % len(self.objects)]
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)

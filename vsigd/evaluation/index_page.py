@@ -91,6 +91,9 @@ def index_html(summary: dict, pages: list[dict]) -> str:
         "</tr>" for g in summary["groups"])
     missing = "".join(f"<li>{html.escape(name)}: not evaluated ({html.escape(str(why))})</li>"
                       for name, why in summary.get("methods_missing", {}).items())
+    missing += "".join(f"<li>object {html.escape(s['object_id'])} skipped: "
+                       f"{html.escape(s['problem'])}</li>"
+                       for s in summary.get("skipped_objects", []))
     figures = []
     for name, path in summary.get("figures", {}).items():
         caption = FIGURE_CAPTIONS.get(name) or (

@@ -97,8 +97,10 @@ def rows_to_csv(rows: list[dict], columns: list[str] | None = None) -> str:
     return buf.getvalue()
 
 
-def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=None) -> dict:
-    """Write the report folder; returns the summary. ``panels``: {method: [grasp panels]}."""
+def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=None,
+                 skipped: list[dict] | None = None) -> dict:
+    """Write the report folder; returns the summary. ``panels``: {method: [grasp panels]};
+    ``skipped``: objects left out (damaged shards), [{object_id, shard, problem}]."""
     from vsigd.evaluation.index_page import write_index
     from vsigd.plots.grasps import plot_grasp_panels
     from vsigd.plots.report import plot_boxplots, plot_partial, plot_sparsity
@@ -108,7 +110,8 @@ def write_report(out_dir, rows: list[dict], missing: dict, config: dict, panels=
     groups = summarize(rows)
     summary = {"groups": groups, "methods": sorted({r["method"] for r in rows}),
                "methods_missing": missing, "objects": len({r["object_id"] for r in rows}),
-               "per_category": summarize_categories(rows), "config": config}
+               "per_category": summarize_categories(rows), "config": config,
+               "skipped_objects": skipped or []}
     write_text_atomic(out / "per_object.csv", rows_to_csv(rows))
     write_json_atomic(out / "summary.json", summary)
     figures = {"boxplot": plot_boxplots(rows, missing, out / "sr_emd_boxplot.png"),

@@ -17,7 +17,14 @@ from tqdm.auto import tqdm
 from vsigd.data.depth_noise import DepthNoise, dataset_view_camera, noisy_view
 from vsigd.data.objects import read_object
 from vsigd.data.seeding import rng_for
-from vsigd.data.shards import ShardReader, load_manifest, split_objects
+from vsigd.data.shards import (
+    ShardReader,
+    describe_skipped,
+    load_manifest,
+    readable_objects,
+    skip_record,
+)
+from vsigd.evaluation.finished import FinishedObjects
 from vsigd.metrics.emd import emd_episodes
 from vsigd.metrics.grasp_distance import nearest_errors
 
@@ -78,30 +85,57 @@ def plan_settings(num_points: list[int], partial_views: int, noise: float = 0.0,
             + [CloudSetting("table", v, noise) for v in range(table_views)])
 
 
+@dataclass
+class Evaluation:
+    """What ``evaluate_objects`` returns: ``rows``, one per (object, method, setting); for the
+    first objects drawn, {method: [grasp panels]}; the objects ``skipped`` (damaged shards:
+    [{object_id, shard, problem}]) and how many were ``resumed`` from an earlier attempt."""
+
+    rows: list[dict]
+    panels: dict
+    skipped: list[dict]
+    resumed: int = 0
+
+
 def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], num_grasps: int,
                      simulator, workers: int = 1, limit: int | None = None,
                      emd_episodes_count: int = 10, progress: bool = True,
-                     render_objects: int = 0, seed: int = 0,
-                     far_side: bool = True) -> tuple[list[dict], dict]:
+                     render_objects: int = 0, seed: int = 0, far_side: bool = True,
+                     finished: FinishedObjects | None = None) -> Evaluation:
     """Rows, one per (object, method, setting): SR, EMD, EMD self, seconds, failure reasons;
-    and, for the first ``render_objects`` objects, {method: [grasp panels]} at the first
-    setting (for vsigd.plots.grasps; each also holds the cloud the method saw, None for the
-    label replay, and the simulator's reasons). ``far_side``: the views' camera centres go to
-    the methods, whose selection and GrOpt then mirror each view's far side."""
+    and, for the first ``render_objects`` objects evaluated, {method: [grasp panels]} at the
+    first setting (for vsigd.plots.grasps; each also holds the cloud the method saw, None for
+    the label replay, and the simulator's reasons). ``far_side``: the views' camera centres go
+    to the methods, whose selection and GrOpt then mirror each view's far side.
+
+    Objects of a damaged shard are skipped and listed, not fatal. With ``finished``, each
+    object's rows are stored as it ends, and the objects stored by an earlier attempt (one
+    killed halfway) are taken from there instead of being evaluated again."""
     from vsigd.evaluation.tabletop import table_view
 
     manifest = load_manifest(root)
-    objects = split_objects(manifest, split)[:limit]
+    objects, skipped = readable_objects(root, manifest, split, limit)
     if not objects:
-        raise ValueError(f"{root}: split {split!r} has no usable objects to evaluate")
+        problem = f" ({describe_skipped(root, skipped)})" if skipped else ""
+        raise ValueError(f"{root}: split {split!r} has no usable objects to evaluate{problem}")
     # the views' cameras, for noisy views (their noise drawn from ``seed``, object and view)
     camera = (dataset_view_camera(root, manifest)
               if any(s.noise and s.kind == "partial" for s in settings) else None)
     reader = ShardReader(root)
-    rows, panels = [], {}
+    rows, panels, resumed = [], {}, 0
     bar = tqdm(objects, desc=f"evaluate {split}", unit="object", disable=not progress)
     for object_id, shard in bar:
-        obj = read_object(reader.group(shard, object_id), object_id)
+        earlier = finished.rows(object_id) if finished else None
+        if earlier is not None:
+            rows += earlier
+            resumed += 1
+            continue
+        try:
+            obj = read_object(reader.group(shard, object_id), object_id)
+        except (OSError, KeyError) as e:  # damaged inside: the quick check cannot see it
+            skipped.append(skip_record(object_id, shard, f"shard {shard}: {e}"))
+            continue
+        first_row = len(rows)
         jobs, clouds, views = [], [], {}
         for method in methods:
             for setting in method_settings(method, settings):
@@ -160,9 +194,11 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
                 "seconds": gen.seconds,
                 **{f"n_{k}": int((r == k).sum()) for k in np.unique(r)},
             })
+        if finished:
+            finished.store(object_id, rows[first_row:])
         bar.set_postfix(running_sr(rows, methods))
     reader.close()
-    return rows, panels
+    return Evaluation(rows, panels, skipped, resumed)
 
 
 def method_settings(method, settings: list[CloudSetting]) -> list[CloudSetting]:

@@ -163,6 +163,10 @@ class GraspEnergyNet(nn.Module):
         self.activation = ACTIVATIONS[activation]()
         self.head = nn.Sequential(nn.Linear(hidden, head_hidden), ACTIVATIONS[activation](),
                                   nn.Linear(head_hidden, 1))
+        # Trained through its gradient in the pose (DSM) and ranked within a draw, the energy's
+        # output bias is a constant nothing sees: it is kept (checkpoints hold it) but frozen,
+        # as DDP stops a run one of whose parameters never gets a gradient.
+        self.head[-1].bias.requires_grad_(False)
 
     @property
     def num_points(self) -> int:

@@ -70,3 +70,30 @@ def load_task(path, stage: str, map_location="cpu"):
     task_cls = getattr(importlib.import_module(module), name)
     task = task_cls.load_from_checkpoint(str(path), map_location=map_location)
     return task.eval()
+
+
+def _describe_net(config) -> str:
+    if not isinstance(config, dict):
+        return repr(config)
+    from vsigd.tasks.shape_conditioning import describe_shape_config
+
+    return describe_shape_config(config)
+
+
+def check_resumable(path, task) -> None:
+    """A ValueError naming both when the checkpoint a fit would resume from (``path``) is of
+    another stage than ``task``, or holds another network than this config builds: its weights
+    could not load, and Lightning's size-mismatch traceback would not say why."""
+    ckpt = _read(path)
+    stage = _metadata(ckpt, path).get("stage")
+    fix = f"give this run its own run_dir (run_dir=runs/<name>), or remove {path} to train anew"
+    if stage != task.stage:
+        raise ValueError(f"checkpoint {path} is a {stage!r} checkpoint, but this config trains "
+                         f"{task.stage!r}: {fix}")
+    recorded = (ckpt.get("hyper_parameters") or {}).get("net")
+    current = task.hparams.get("net")
+    if isinstance(recorded, dict) and isinstance(current, dict) and dict(recorded) != dict(
+            current):
+        raise ValueError(f"checkpoint {path} holds the network {_describe_net(recorded)}, but "
+                         f"this config builds {_describe_net(current)}: resume with the config "
+                         f"it was trained with (its run_dir's config.yaml), or {fix}")
