@@ -14,7 +14,10 @@
 #                        (a double backward through the energy network and the Lie maps) at
 #                        noise levels down to 1.25 mm; the Lie maps keep float32 under autocast
 #                        (vsigd.diffusion.lie), but the network's query points would still be
-#                        rounded, and no half-precision run of it has been validated yet
+#                        rounded; a bf16-mixed run of make acronym's schedule on a CPU matched
+#                        the float32 run's validation DSM loss within 0.2% throughout and ran
+#                        1.3x faster, its validation SR paired -2.2 .. +0.7 points (docs/
+#                        benchmarks.md, "Processes, threads and precision"): not adopted yet
 #   ShapeVAE   16-mixed  one backward pass; fp16 rather than bf16 because the SIREN decoder's
 #                        first layer multiplies its input by 30 (bf16 keeps 3 fewer mantissa
 #                        bits); the grad scaler covers fp16's range
