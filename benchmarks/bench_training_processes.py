@@ -7,7 +7,8 @@ DDP with one process per core (the same global batch), in float32 and bf16-mixed
 Each setting is a `python -m vsigd fit --config configs/grasp_ebm.yaml` for ``--steps``
 optimiser steps (no validation, no checkpoint), timed by a callback from step ``--skip`` (the
 start, data-loader workers and the first batches left out) to the last; the figure is steps per
-second over that window and the mean training DSM loss over it. A DDP setting runs
+second over that window and the mean training DSM loss over it (under DDP rank 0's, over its
+half of each batch). A DDP setting runs
 ``--processes`` gloo processes of one thread each on the CPU, each a ``batch / processes``
 batch: the same global batch and number of steps as one process of ``--threads`` threads.
 """
@@ -87,6 +88,8 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=2, help="torch threads of the one process")
     p.add_argument("--precisions", nargs="+", default=["32-true", "bf16-mixed"])
     args = p.parse_args(argv)
+    if 8 % args.processes:
+        p.error(f"--processes must divide the global batch of 8 objects, got {args.processes}")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         rows = []

@@ -74,29 +74,34 @@ def test_evaluate_skips_the_damaged_shards_objects_and_lists_them(
 
 def test_a_killed_evaluation_resumes_from_its_finished_objects(tiny_dataset,
                                                               tiny_grasp_ebm_ckpt, tmp_path):
-    """Killed (SIGKILL) once an object is finished, the rerun reads it back, evaluates the rest,
-    and its report equals that of a run never interrupted."""
+    """Killed (SIGKILL) once two objects are finished, the rerun reads them back (but the one
+    it draws, --render-objects 1), evaluates the rest, and its rows equal those of a run never
+    interrupted."""
     out = tmp_path / "killed"
+    options = ("--limit", "4", "--render-objects", "1")
     args = [sys.executable, "-m", "vsigd", *evaluate(tiny_grasp_ebm_ckpt, tiny_dataset, out,
-                                                    "--limit", "4")]
+                                                    *options)]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     process = subprocess.Popen(args, cwd=REPO, env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True)
     finished = out / "finished"
     deadline = time.monotonic() + 180
-    while (len(list(finished.glob("*-*.json"))) < 1 and process.poll() is None
+    while (len(list(finished.glob("*-*.json"))) < 2 and process.poll() is None
            and time.monotonic() < deadline):
         time.sleep(0.05)
     process.send_signal(signal.SIGKILL)
     process.communicate()
     done = len(list(finished.glob("*-*.json")))
-    assert 1 <= done < 4 and not (out / "summary.json").exists()
+    assert 2 <= done < 4 and not (out / "summary.json").exists()
 
     rerun = subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
-    assert f"{done} object(s) finished by an earlier attempt" in rerun.stdout
+    assert f"{done - 1} object(s) finished by an earlier attempt" in rerun.stdout
     fresh = tmp_path / "fresh"
-    assert cli.main(evaluate(tiny_grasp_ebm_ckpt, tiny_dataset, fresh, "--limit", "4")) == 0
+    assert cli.main(evaluate(tiny_grasp_ebm_ckpt, tiny_dataset, fresh, *options)) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["objects_resumed"] == done - 1  # the drawn one is drawn again
+    assert summary["figures"]["grasps_ours"] and (out / "grasps_ours.png").is_file()
     resumed, uninterrupted = rows_of(out), rows_of(fresh)
     assert len(resumed) == len(uninterrupted) == 4
     for a, b in zip(resumed, uninterrupted, strict=True):

@@ -226,17 +226,34 @@ def test_a_run_dir_of_another_stage_or_network_is_named_not_resumed(tiny_shape_v
     run = tmp_path / "run"
     (run / "checkpoints").mkdir(parents=True)
     shutil.copy(tiny_shape_vae_ckpt, run / "checkpoints" / "last.ckpt")
+    (run / "COMPLETED").write_text("{}")
     config = ["fit", "--config", str(CONFIGS / "gripper_sdf_tiny.yaml"), f"run_dir={run}",
               "data.init_args.steps_per_epoch=5"]
     with pytest.raises(ValueError, match=r"is a 'shape_vae' checkpoint, but this config trains "
                                          r"'gripper_sdf': give this run its own run_dir"):
         main(config)
+    assert (run / "COMPLETED").is_file()  # the refused rerun left the finished run as it was
     shutil.rmtree(run)
     assert main(config) == 0
     with pytest.raises(ValueError, match=r"holds the network GripperSDFNet\(hidden=64, "
                                          r"layers=3, margin=0.05\), but this config builds "
                                          r"GripperSDFNet\(hidden=32, layers=3, margin=0.05\)"):
         main([*config, "model.init_args.net.init_args.hidden=32"])
+
+
+def test_the_rerun_resumes_from_the_checkpoint_further_on(tmp_path):
+    from vsigd.lightning_cli import resume_checkpoint
+
+    (tmp_path / "checkpoints").mkdir()
+    torch.save({"global_step": 120}, tmp_path / "hpc_ckpt_1.ckpt")
+    torch.save({"global_step": 100}, tmp_path / "checkpoints" / "last.ckpt")  # newer, earlier
+    assert resume_checkpoint(tmp_path) == tmp_path / "hpc_ckpt_1.ckpt"
+    torch.save({"global_step": 200}, tmp_path / "checkpoints" / "last.ckpt")
+    os.utime(tmp_path / "checkpoints" / "last.ckpt", (0, 0))  # older by its time, further on
+    assert resume_checkpoint(tmp_path) == tmp_path / "checkpoints" / "last.ckpt"
+    empty = tmp_path / "new_run"
+    empty.mkdir()
+    assert resume_checkpoint(empty) is None
 
 
 # --- the array build -----------------------------------------------------------------------------

@@ -34,14 +34,15 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI, SaveConfigCallback
 from lightning.pytorch.loggers import CSVLogger
 
-from vsigd.tasks.checkpoints import check_resumable
+from vsigd.tasks.checkpoints import check_resumable, checkpoint_step
 from vsigd.utils.files import write_json_atomic, write_text_atomic
 
 # Resuming writes into the run's own checkpoint folder by design.
 warnings.filterwarnings("ignore", message=r"Checkpoint directory .* exists and is not empty")
-# Training items are fresh random draws (vsigd.data.items.ObjectItems), so an epoch resumed from
-# a mid-epoch checkpoint (SLURM's SIGUSR1) draws new ones for its remaining steps: no data
-# loader state is needed to carry on.
+# Training items are fresh random draws (vsigd.data.items.ObjectItems) in an order drawn from
+# torch's stream (a RandomSampler's, or vsigd.data.distributed's under DDP), so an epoch resumed
+# from a mid-epoch checkpoint (SLURM's SIGUSR1) draws its remaining steps afresh: no data loader
+# state is needed to carry on.
 warnings.filterwarnings("ignore", message=r"You're resuming from a checkpoint that ended before")
 # vsigd.cli hands LightningCLI its arguments (key=value rewritten as options) on purpose.
 warnings.filterwarnings("ignore", message=r"LightningCLI's args parameter is intended")
@@ -102,10 +103,11 @@ def resume_checkpoint(run_dir: Path) -> Path | None:
     """The checkpoint a rerun of ``fit`` in ``run_dir`` resumes from: the newer of
     ``checkpoints/last.ckpt`` (written at every epoch's end) and Lightning's
     ``hpc_ckpt_<n>.ckpt`` (written mid-epoch when SLURM sends SIGUSR1 before a time limit or a
-    preemption, jobs/train.sbatch), or None for a new run."""
+    preemption, jobs/train.sbatch) by their step, or None for a new run."""
     found = [p for p in [run_dir / "checkpoints" / "last.ckpt", *run_dir.glob("hpc_ckpt_*.ckpt")]
              if p.is_file()]
-    return max(found, key=lambda p: p.stat().st_mtime_ns, default=None)
+    # the one further on (a copy of the folder can reorder the files' times)
+    return max(found, key=checkpoint_step, default=None)
 
 
 def is_completed(run_dir) -> bool:
@@ -165,12 +167,12 @@ class VSIGDCLI(LightningCLI):
 
     def before_fit(self):
         cfg = self.config_init["fit"]
-        (self._run_dir() / COMPLETED).unlink(missing_ok=True)  # set again when this fit ends
         resume = resume_checkpoint(self._run_dir())
         if cfg.get("ckpt_path") is None and resume and not self.trainer.fast_dev_run:
-            check_resumable(resume, self.model)
+            check_resumable(resume, self.model)  # before anything in the run folder changes
             print(f"resuming from {resume}")
             cfg["ckpt_path"] = str(resume)
+        (self._run_dir() / COMPLETED).unlink(missing_ok=True)  # set again when this fit ends
 
 
 class _DropAdvert(logging.Filter):

@@ -161,16 +161,22 @@ def check_config(cfg):
 
 # options that change how an evaluation runs, not what an object's rows hold
 NOT_RESULTS = ("out", "workers", "limit", "progress", "dry_run", "render_objects", "config")
+CHECKPOINTS = ("ckpt", "gripper_sdf", "critic", "baseline_ckpt")
 
 
-def resume_settings(cfg) -> dict:
-    """What an evaluation's finished objects depend on: its settings, and the size and time of
-    each checkpoint file (a model retrained under the same path gives other results)."""
-    settings = {k: v for k, v in cfg.clone().as_dict().items() if k not in NOT_RESULTS}
-    for key in ("ckpt", "gripper_sdf", "critic", "baseline_ckpt"):
-        if cfg.get(key):
-            stat = Path(cfg[key]).stat()
-            settings[f"{key}_file"] = f"{stat.st_size} bytes, modified {stat.st_mtime_ns}"
+def resume_settings(cfg, manifest: dict) -> dict:
+    """What an evaluation's finished objects depend on: its settings, the checkpoints' and the
+    dataset's contents (not their paths: a job may copy them to local scratch; a model
+    retrained or a dataset rebuilt under the same path gives other rows) and vsigd's version."""
+    import vsigd
+    from vsigd.data.schema import sha256
+
+    settings = {k: v for k, v in cfg.clone().as_dict().items()
+                if k not in NOT_RESULTS + CHECKPOINTS + ("data",)}
+    for key in CHECKPOINTS:
+        settings[f"{key}_sha256"] = sha256(cfg[key]) if cfg.get(key) else None
+    settings["dataset_fingerprint"] = manifest.get("fingerprint")
+    settings["vsigd_version"] = vsigd.__version__
     return settings
 
 
@@ -185,8 +191,8 @@ def main(argv=None) -> int:
         cfg = parser.parse(argv)
         check_config(cfg)
         simulator_config = cl.sim_config(cfg)
-        objects, skipped = readable_objects(cfg.data, load_manifest(cfg.data), cfg.split,
-                                            cfg.limit)
+        manifest = load_manifest(cfg.data)
+        objects, skipped = readable_objects(cfg.data, manifest, cfg.split, cfg.limit)
         if skipped:
             print(f"warning: {describe_skipped(cfg.data, skipped)}", file=sys.stderr)
         if not objects:
@@ -209,7 +215,7 @@ def main(argv=None) -> int:
     from vsigd.sim import GraspSimulator
 
     try:
-        finished = FinishedObjects(cfg.out, resume_settings(cfg))
+        finished = FinishedObjects(cfg.out, resume_settings(cfg, manifest))
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -225,9 +231,14 @@ def main(argv=None) -> int:
     if len(result.skipped) > len(skipped):  # damaged inside, found as they were read
         print(f"warning: {describe_skipped(cfg.data, result.skipped[len(skipped):])}",
               file=sys.stderr)
+    if not result.rows:
+        print(f"error: none of the {len(objects)} objects could be read: "
+              f"{describe_skipped(cfg.data, result.skipped)}", file=sys.stderr)
+        return 1
     config = cfg.clone().as_dict()
     config.pop("config", None)
-    config["seconds"] = time.perf_counter() - start
+    config["seconds"] = time.perf_counter() - start  # this attempt's
+    config["objects_resumed"] = result.resumed  # read back from an earlier attempt
     config["simulator"] = simulator_config.to_dict()
     config["sampling"] = methods.sampling  # the settings in effect, the checkpoint's included
     summary = write_report(cfg.out, result.rows, methods.missing, config, result.panels,

@@ -112,6 +112,7 @@ def main(argv=None) -> int:
         load_manifest,
         readable_objects,
         skip_record,
+        split_objects,
     )
 
     parser = build_parser()
@@ -120,6 +121,8 @@ def main(argv=None) -> int:
         check_args(args)
         manifest = load_manifest(args.data)
         objects, skipped = readable_objects(args.data, manifest, args.split, args.limit)
+        # each object's draws are seeded by its place in the split, damaged shards or not
+        place = {oid: i for i, (oid, _) in enumerate(split_objects(manifest, args.split))}
         if not objects:
             raise ValueError(f"{args.data}: split {args.split!r} has no usable objects")
         settings = settings_of(args, manifest)
@@ -146,7 +149,7 @@ def main(argv=None) -> int:
     simulator = GraspSimulator()
     cl.save_config(parser, args, Path(args.out).with_suffix(".config.yaml"))
     reader = ShardReader(args.data)
-    todo = [(i, oid, shard) for i, (oid, shard) in enumerate(objects) if oid not in labels]
+    todo = [(place[oid], oid, shard) for oid, shard in objects if oid not in labels]
     if len(todo) < len(objects):
         print(f"{args.out}: {len(objects) - len(todo)} of {len(objects)} objects already "
               "labelled, resuming")

@@ -9,7 +9,7 @@ independent, as one process's batches are. Each epoch the objects are shuffled (
 sampler's seed and the epoch, so every rank computes the same assignment), cut to a multiple
 of the number of ranks (the few left over are skipped that epoch, different ones every epoch:
 a rank that took one more object would take more steps, and DDP needs the same number on
-every rank), and dealt out; a rank's items are those of its objects, shuffled.
+every rank), and dealt out; a rank's items are those of its objects, in an order of its own.
 """
 
 from __future__ import annotations
@@ -52,8 +52,12 @@ class ObjectSampler(DistributedSampler):
     def _indices(self, epoch: int) -> np.ndarray:
         ranks = self.assignment(epoch)
         items = np.concatenate([self.groups[k] for k in ranks[self.rank]])
-        rng = np.random.default_rng([self.seed, epoch, self.rank])
-        return rng.permutation(items)[: self._length(ranks)]
+        # the order from torch's stream (the rank's own, vsigd.lightning_cli.DistinctRankSeeds),
+        # as a RandomSampler's: an epoch resumed mid-way draws its remaining steps afresh from
+        # the same objects instead of replaying the epoch's first ones
+        order = torch.randperm(len(items), generator=torch.Generator().manual_seed(
+            int(torch.randint(0, 2**62, ()).item())))
+        return items[order.numpy()][: self._length(ranks)]
 
     def _length(self, ranks: list[np.ndarray]) -> int:
         """Items per rank: ranks whose objects carry more items (datasets of other
@@ -68,19 +72,17 @@ class ObjectSampler(DistributedSampler):
 
 
 class DrawsWithReplacement(DistributedSampler):
-    """``num_samples`` indices drawn with replacement on each rank, from a stream of its own
-    (seed, epoch, rank): a fixed number of steps per epoch under DDP. Lightning would otherwise
-    swap a RandomSampler for a DistributedSampler over the whole dataset, and the epoch would
-    last as long as the dataset is, whatever the config's steps per epoch."""
+    """``num_samples`` indices drawn with replacement on each rank, from torch's stream (the
+    rank's own): a fixed number of steps per epoch under DDP. Lightning would otherwise swap a
+    RandomSampler for a DistributedSampler over the whole dataset, and the epoch would last as
+    long as the dataset is, whatever the config's steps per epoch."""
 
     def __init__(self, dataset, num_samples: int, num_replicas: int, rank: int, seed: int = 0):
         super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=seed)
         self.draws = num_samples
 
     def __iter__(self):
-        generator = torch.Generator().manual_seed(
-            int(np.random.default_rng([self.seed, self.epoch, self.rank]).integers(2**62)))
-        return iter(torch.randint(len(self.dataset), (self.draws,), generator=generator).tolist())
+        return iter(torch.randint(len(self.dataset), (self.draws,)).tolist())
 
     def __len__(self) -> int:
         return self.draws

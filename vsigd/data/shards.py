@@ -77,7 +77,8 @@ def describe_skipped(root, skipped: list[dict]) -> str:
     """One message for objects left out: which, of which shards, and how to repair them."""
     shards = sorted({s["shard"] for s in skipped})
     shown = ", ".join(s["object_id"] for s in skipped[:8]) + (" ..." if len(skipped) > 8 else "")
-    problems = "; ".join(sorted({s["problem"] for s in skipped})[:4])
+    distinct = sorted({s["problem"] for s in skipped})
+    problems = "; ".join(distinct[:4]) + ("; ..." if len(distinct) > 4 else "")
     return (f"{len(skipped)} object(s) of {len(shards)} damaged shard(s) left out ({shown}): "
             f"{problems}. Check the dataset with `python -m data_prep inspect {root}`; the "
             "same `python -m data_prep build` command rebuilds a shard whose checksum does not "

@@ -110,7 +110,8 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
 
     Objects of a damaged shard are skipped and listed, not fatal. With ``finished``, each
     object's rows are stored as it ends, and the objects stored by an earlier attempt (one
-    killed halfway) are taken from there instead of being evaluated again."""
+    killed halfway) are taken from there instead of being evaluated again, but for the first
+    ``render_objects``: their pictures are drawn again."""
     from vsigd.evaluation.tabletop import table_view
 
     manifest = load_manifest(root)
@@ -124,8 +125,9 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
     reader = ShardReader(root)
     rows, panels, resumed = [], {}, 0
     bar = tqdm(objects, desc=f"evaluate {split}", unit="object", disable=not progress)
-    for object_id, shard in bar:
-        earlier = finished.rows(object_id) if finished else None
+    for position, (object_id, shard) in enumerate(bar):
+        # the first render_objects objects are drawn, so evaluated again (the same draws)
+        earlier = finished.rows(object_id) if finished and position >= render_objects else None
         if earlier is not None:
             rows += earlier
             resumed += 1

@@ -97,3 +97,8 @@ def check_resumable(path, task) -> None:
         raise ValueError(f"checkpoint {path} holds the network {_describe_net(recorded)}, but "
                          f"this config builds {_describe_net(current)}: resume with the config "
                          f"it was trained with (its run_dir's config.yaml), or {fix}")
+
+
+def checkpoint_step(path) -> int:
+    """The global step a Lightning checkpoint was saved at (-1 when it records none)."""
+    return int(_read(path).get("global_step", -1))

@@ -53,8 +53,9 @@ class GripperSDFTask(BaseTask):
     def validation_step(self, batch, batch_idx):
         out = self._losses(batch, eikonal=False)
         self.log_dict({f"val/{k}": v for k, v in out.items()}, prog_bar=True,
-                      batch_size=len(batch[0]))
+                      batch_size=len(batch[0]), sync_dist=True)  # DDP: over every rank's share
 
     def test_step(self, batch, batch_idx):
         out = self._losses(batch, eikonal=False)
-        self.log_dict({f"test/{k}": v for k, v in out.items()}, batch_size=len(batch[0]))
+        self.log_dict({f"test/{k}": v for k, v in out.items()}, batch_size=len(batch[0]),
+                      sync_dist=True)
