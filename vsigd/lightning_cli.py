@@ -5,9 +5,9 @@ What it adds to LightningCLI:
   config), ``checkpoints/last.ckpt`` and the best checkpoint by the task's monitored metric,
   ``logs/version_<n>/metrics.csv`` (one per attempt, so a resumed run keeps the earlier ones;
   ``vsigd.utils.runs.read_metrics`` joins them) and offline wandb files. A rerun (or a SLURM
-  requeue) of ``fit`` with the same ``run_dir`` resumes from the newer of ``last.ckpt`` and the
-  mid-epoch ``hpc_ckpt_<n>.ckpt`` SLURM's SIGUSR1 makes Lightning write, instead of starting
-  over (a checkpoint of another stage or network is refused, naming both);
+  requeue) of ``fit`` with the same ``run_dir`` resumes from whichever of ``last.ckpt`` and the
+  mid-epoch ``hpc_ckpt_<n>.ckpt`` SLURM's SIGUSR1 makes Lightning write is further on, instead
+  of starting over (a checkpoint of another stage or network is refused, naming both);
   ``run_dir/COMPLETED`` marks a run whose ``fit`` finished.
 - DDP (``trainer.strategy=ddp``): each rank its own seed once the ranks exist
   (``DistinctRankSeeds``) and its own objects (vsigd.data.distributed); docs/cluster.md.
@@ -100,7 +100,7 @@ class DistinctRankSeeds(L.Callback):
 
 
 def resume_checkpoint(run_dir: Path) -> Path | None:
-    """The checkpoint a rerun of ``fit`` in ``run_dir`` resumes from: the newer of
+    """The checkpoint a rerun of ``fit`` in ``run_dir`` resumes from: the one further on of
     ``checkpoints/last.ckpt`` (written at every epoch's end) and Lightning's
     ``hpc_ckpt_<n>.ckpt`` (written mid-epoch when SLURM sends SIGUSR1 before a time limit or a
     preemption, jobs/train.sbatch) by their step, or None for a new run."""
