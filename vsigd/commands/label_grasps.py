@@ -105,13 +105,12 @@ def main(argv=None) -> int:
     from tqdm.auto import tqdm
 
     from vsigd.data.critic_data import EXTRA_KINDS, read_extra_labels, write_extra_labels
-    from vsigd.data.objects import read_object
+    from vsigd.data.objects import read_or_skip
     from vsigd.data.shards import (
         ShardReader,
         describe_skipped,
         load_manifest,
         readable_objects,
-        skip_record,
         split_objects,
     )
 
@@ -156,10 +155,8 @@ def main(argv=None) -> int:
     bar = tqdm(todo, desc=f"label-grasps {args.split}", unit="object",
                disable=not args.progress)
     for index, object_id, shard in bar:
-        try:
-            obj = read_object(reader.group(shard, object_id), object_id)
-        except (OSError, KeyError) as e:  # damaged inside: the quick check cannot see it
-            skipped.append(skip_record(object_id, shard, f"shard {shard}: {e}"))
+        obj = read_or_skip(reader, shard, object_id, skipped)
+        if obj is None:
             continue
         grasps, kind = candidates(obj, index, args, generator)
         success = np.zeros(len(grasps), bool)

@@ -19,6 +19,15 @@ import torch
 from torch.utils.data import ConcatDataset, Dataset, DistributedSampler
 
 
+def ddp_ranks(module) -> tuple[int, int] | None:
+    """(world size, this rank) of a data module's trainer under DDP; None with one process or
+    with no trainer (a data module used on its own)."""
+    trainer = getattr(module, "trainer", None)
+    if trainer is None or trainer.world_size == 1:
+        return None
+    return trainer.world_size, trainer.global_rank
+
+
 def object_groups(dataset: Dataset) -> list[np.ndarray]:
     """The item indices of each object of a dataset of vsigd.data.items.ObjectItems (item i
     shows object i % len(objects)), or of a ConcatDataset of them."""
@@ -55,9 +64,7 @@ class ObjectSampler(DistributedSampler):
         # the order from torch's stream (the rank's own, vsigd.lightning_cli.DistinctRankSeeds),
         # as a RandomSampler's: an epoch resumed mid-way draws its remaining steps afresh from
         # the same objects instead of replaying the epoch's first ones
-        order = torch.randperm(len(items), generator=torch.Generator().manual_seed(
-            int(torch.randint(0, 2**62, ()).item())))
-        return items[order.numpy()][: self._length(ranks)]
+        return items[torch.randperm(len(items)).numpy()][: self._length(ranks)]
 
     def _length(self, ranks: list[np.ndarray]) -> int:
         """Items per rank: ranks whose objects carry more items (datasets of other
@@ -77,8 +84,8 @@ class DrawsWithReplacement(DistributedSampler):
     RandomSampler for a DistributedSampler over the whole dataset, and the epoch would last as
     long as the dataset is, whatever the config's steps per epoch."""
 
-    def __init__(self, dataset, num_samples: int, num_replicas: int, rank: int, seed: int = 0):
-        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=seed)
+    def __init__(self, dataset, num_samples: int, num_replicas: int, rank: int):
+        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True)
         self.draws = num_samples
 
     def __iter__(self):

@@ -17,7 +17,7 @@ import torch
 import trimesh
 from torch.utils.data import DataLoader, TensorDataset
 
-from vsigd.data.distributed import DrawsWithReplacement
+from vsigd.data.distributed import DrawsWithReplacement, ddp_ranks
 from vsigd.geometry import gripper
 from vsigd.nets.gripper_sdf import BOX_MARGIN, gripper_box
 
@@ -79,13 +79,12 @@ class GripperSDFDataModule(L.LightningDataModule):
     def train_dataloader(self):
         h = self.hparams
         draws = h.batch_size * h.steps_per_epoch
-        trainer = getattr(self, "trainer", None)
-        if trainer is None or trainer.world_size == 1:
+        ranks = ddp_ranks(self)
+        if ranks is None:
             sampler = torch.utils.data.RandomSampler(self.train_set, replacement=True,
                                                      num_samples=draws)
         else:  # steps_per_epoch steps on every rank, each rank its own draws
-            sampler = DrawsWithReplacement(self.train_set, draws, trainer.world_size,
-                                           trainer.global_rank, seed=h.seed)
+            sampler = DrawsWithReplacement(self.train_set, draws, *ranks)
         return DataLoader(self.train_set, batch_size=h.batch_size, sampler=sampler)
 
     def val_dataloader(self):

@@ -12,7 +12,7 @@ import torch
 from scipy.spatial.transform import Rotation
 from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
-from vsigd.data.distributed import ObjectSampler
+from vsigd.data.distributed import ObjectSampler, ddp_ranks
 
 CLOUDS = ("full", "partial", "mixed")
 
@@ -132,12 +132,11 @@ class SplitDataModule(L.LightningDataModule):
                           persistent_workers=h.num_workers > 0)
 
     def train_dataloader(self):
-        trainer = getattr(self, "trainer", None)
-        if trainer is None or trainer.world_size == 1:
+        ranks = ddp_ranks(self)
+        if ranks is None:
             return self._loader(self.train_set, shuffle=True)
         # DDP: each rank its own objects (vsigd.data.distributed); Lightning keeps this sampler
-        sampler = ObjectSampler(self.train_set, trainer.world_size, trainer.global_rank,
-                                seed=self.hparams.seed)
+        sampler = ObjectSampler(self.train_set, *ranks, seed=self.hparams.seed)
         return self._loader(self.train_set, shuffle=False, sampler=sampler)
 
     def val_dataloader(self):

@@ -60,3 +60,16 @@ def read_object(group, object_id: str) -> ObjectRecord:
         friction=float(group["physics/friction"][()]),
         camera_poses=pc["partial/camera_poses"][()].astype(np.float64),
     )
+
+
+def read_or_skip(reader, shard: str, object_id: str, skipped: list[dict]) -> ObjectRecord | None:
+    """The object from a ShardReader, or None with its skip record appended to ``skipped``
+    where its shard is damaged inside (a group or array HDF5 cannot read, which the quick check
+    of vsigd.data.shards.shard_problems does not see)."""
+    from vsigd.data.shards import skip_record
+
+    try:
+        return read_object(reader.group(shard, object_id), object_id)
+    except (OSError, KeyError) as e:
+        skipped.append(skip_record(object_id, shard, f"shard {shard}: {e}"))
+        return None

@@ -60,8 +60,8 @@ def readable_objects(root, manifest: dict, split: str,
     return [o for o in objects if o[1] not in problems], skipped
 
 
-def sound_objects(root, manifest: dict, split: str, limit: int | None = None) -> list[tuple[str,
-                                                                                        str]]:
+def sound_objects(root, manifest: dict, split: str,
+                  limit: int | None = None) -> list[tuple[str, str]]:
     """``readable_objects``, the objects left out named in a warning (the job's log)."""
     objects, skipped = readable_objects(root, manifest, split, limit)
     if skipped:

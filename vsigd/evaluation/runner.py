@@ -15,14 +15,13 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from vsigd.data.depth_noise import DepthNoise, dataset_view_camera, noisy_view
-from vsigd.data.objects import read_object
+from vsigd.data.objects import read_or_skip
 from vsigd.data.seeding import rng_for
 from vsigd.data.shards import (
     ShardReader,
     describe_skipped,
     load_manifest,
     readable_objects,
-    skip_record,
 )
 from vsigd.evaluation.finished import FinishedObjects
 from vsigd.metrics.emd import emd_episodes
@@ -132,10 +131,8 @@ def evaluate_objects(root, split: str, methods, settings: list[CloudSetting], nu
             rows += earlier
             resumed += 1
             continue
-        try:
-            obj = read_object(reader.group(shard, object_id), object_id)
-        except (OSError, KeyError) as e:  # damaged inside: the quick check cannot see it
-            skipped.append(skip_record(object_id, shard, f"shard {shard}: {e}"))
+        obj = read_or_skip(reader, shard, object_id, skipped)
+        if obj is None:
             continue
         first_row = len(rows)
         jobs, clouds, views = [], [], {}
