@@ -129,16 +129,10 @@ def test_items_on_a_table_rest_on_it_and_keep_grasps_above_it(tiny_dataset, kind
         # every grasp keeps the hand above the table, and still closes on the object
         assert (gripper.lowest_heights(T, [0, 0, 1.0], 0.0) >= -TABLE_MARGIN_M - 1e-9).all()
         assert (gripper.closing_region_counts(cloud, T) > 0).mean() > 0.9
-        # the item turns it about the vertical alone: still on the table, which it names
-        item = ds[i]
-        item_cloud, _ = _metric(item)
-        if item["table_plane"].tolist() == [0.0, 0.0, 1.0, 0.0]:
-            assert item_cloud[:, 2].min() > -1e-5
-        else:
-            assert item["table_plane"].tolist() == [0.0, 0.0, 0.0, 1.0]  # free space
+        # the item turns it about the vertical alone: still on the table
+        item_cloud, _ = _metric(ds[i])
+        assert item_cloud[:, 2].min() > -1e-5
     assert on >= 0.5 * len(ds.objects)
-    free = _dataset(tiny_dataset, "train", num_points=256, num_grasps=4)
-    assert free[0]["table_plane"].tolist() == [0.0, 0.0, 0.0, 1.0]
     with pytest.raises(ValueError, match="table_prob must be in"):
         _dataset(tiny_dataset, "train", table_prob=2.0)
 
@@ -350,8 +344,7 @@ def test_cloud_offsets_say_which_side_of_the_hand_the_surface_is(tiny_shape_vae_
 
 
 @pytest.mark.parametrize("inputs", [{}, {"sdf_values": True},
-                                    {"cloud_distance": True, "cloud_offset": True},
-                                    {"table_height": True}])
+                                    {"cloud_distance": True, "cloud_offset": True}])
 def test_the_samplers_energy_maps_the_planes_once_and_equals_the_trained_one(
         tiny_shape_vae_ckpt, inputs):
     from vsigd.diffusion.lie import lie_score
@@ -371,59 +364,20 @@ def test_the_samplers_energy_maps_the_planes_once_and_equals_the_trained_one(
     rng = np.random.default_rng(0)
     clouds = [rng.uniform(-0.04, 0.04, (300, 3)), rng.uniform(-0.06, 0.06, (200, 3))]
     norms = [Normalization.fit(c) for c in clouds]
-    # the first object 3 cm above its table, the second on none
-    planes = torch.tensor([[0.0, 0.0, 1.0, 0.03], [0.0, 0.0, 0.0, 1.0]])
-    sampler_energy = energy.condition(clouds, norms, np.random.default_rng(1), "cpu",
-                                      planes=planes)
+    sampler_energy = energy.condition(clouds, norms, np.random.default_rng(1), "cpu")
     code, scale, cloud = conditioning_inputs(energy.encode, clouds, norms,
                                              np.random.default_rng(1), "cpu")
     T = sample_prior(2, 16, scale, torch.Generator().manual_seed(0))
     for sigma in (0.5, 0.02):
         with torch.no_grad():
-            expected = energy(code, T, scale, sigma, cloud, planes)
+            expected = energy(code, T, scale, sigma, cloud)
             got = sampler_energy(T, sigma)
         assert expected.std() > 0
         torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-4)
         score, _ = lie_score(lambda H, s=sigma: sampler_energy(H, s), T, 8.0)
-        expected_score, _ = lie_score(lambda H, s=sigma: energy(code, H, scale, s, cloud,
-                                                                planes), T, 8.0)
+        expected_score, _ = lie_score(lambda H, s=sigma: energy(code, H, scale, s, cloud), T,
+                                      8.0)
         torch.testing.assert_close(score, expected_score, rtol=1e-4, atol=1e-3)
-
-
-def test_heights_above_the_table_join_the_inputs_and_train_and_sample(
-        tiny_dataset, tiny_shape_vae_ckpt, tmp_path):
-    from vsigd.nets.conditioned_energy import table_heights
-    from vsigd.tasks.grasp_ebm import centred_planes
-
-    # queries 5 cm above a table, 2 cm into it, 30 cm above it; and the same with no table
-    queries = torch.tensor([0.0, 0.0, 0.05, 0.0, 0.0, -0.02, 0.0, 0.0, 0.3]).view(1, 1, 3, 3)
-    heights = table_heights(queries.repeat(2, 1, 1, 1),
-                            torch.tensor([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]))
-    torch.testing.assert_close(heights[..., 0], torch.tensor([[[0.5, -0.2, 1.0]],
-                                                              [[1.0, 1.0, 1.0]]]))
-    # an item's plane (its frame) moved to the frame centred 4 cm above the table top
-    batch = {"table_plane": torch.tensor([[0.0, 0.0, 1.0, 0.0]]),
-             "center": torch.tensor([[0.1, 0.2, 0.04]])}
-    torch.testing.assert_close(centred_planes(batch), torch.tensor([[0.0, 0.0, 1.0, 0.04]]))
-
-    run = tmp_path / "run"
-    assert main(["fit", "--config", TINY, "--config", str(REPO / "configs" /
-                                                      "grasp_ebm_table.yaml"),
-                 f"--data.init_args.root={tiny_dataset}",
-                 f"--model.init_args.shape_ckpt={tiny_shape_vae_ckpt}", f"--run_dir={run}",
-                 "--trainer.max_epochs=1",
-                 "--trainer.enable_progress_bar=false", "--wandb=false"]) == 0
-    task = load_task(run / "checkpoints" / "last.ckpt", "grasp_ebm")
-    assert task.net.table_height  # the overlay's network
-    assert (run / "config.yaml").read_text().count("table_prob: 0.5") == 1
-    rng = np.random.default_rng(0)
-    cloud = rng.uniform(-0.04, 0.04, (300, 3))
-    generator = GraspGenerator(task)
-    table = (np.array([0.0, 0.0, 1.0]), 0.04)  # the cloud's lowest points on the table
-    free, free_energies = generator.generate(cloud, 8, seed=0)
-    on, on_energies = generator.generate(cloud, 8, seed=0, support_plane=table)
-    assert np.isfinite(on_energies).all()
-    assert not np.allclose(on_energies, free_energies)  # the plane reaches the energy
 
 
 def test_cloud_distances_join_the_inputs_and_train_and_sample(tiny_dataset, tiny_shape_vae_ckpt,

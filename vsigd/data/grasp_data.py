@@ -10,9 +10,7 @@ a random rotation about the object's centre, applied to the cloud and the grasps
 would see them (vsigd.data.depth_noise): a fresh draw for each training item, the same draws
 in every validation. With ``table_prob`` > 0 that share of the items shows the object resting on
 a table in one of its stable poses, with only the grasps that clear the table
-(vsigd.data.resting_poses), turned about the vertical alone; every item says where its table is
-(``table_plane``: normal and offset in the item's frame, NO_TABLE in free space), which a network
-that reads the height above the table sees.
+(vsigd.data.resting_poses), turned about the vertical alone.
 """
 
 from __future__ import annotations
@@ -33,7 +31,6 @@ from vsigd.data.items import (
 )
 from vsigd.data.shards import ShardReader, load_manifest, read_normalization, sound_objects
 from vsigd.geometry.normalization import Normalization
-from vsigd.geometry.transforms import NO_TABLE
 
 
 def _successes(root, manifest: dict, objects: list[tuple[str, str]]) -> list[int]:
@@ -175,10 +172,7 @@ class GraspDataset(ObjectItems):
         rotate = self.rotate if self.training else "none"
         if on_table and rotate != "none":  # an object on a table turns about the vertical only
             rotate = "z"
-        item = grasp_item(object_id, group, points, grasps, rng, rotate)
-        # the table top is z = 0 of the item's frame (turns about z keep it there)
-        item["table_plane"] = torch.tensor((0.0, 0.0, 1.0, 0.0) if on_table else NO_TABLE)
-        return item
+        return grasp_item(object_id, group, points, grasps, rng, rotate)
 
 
 class RefitCollate(PointCountCollate):

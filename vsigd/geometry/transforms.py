@@ -59,11 +59,6 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
-# A support plane as the 4 numbers [normal, offset] for an object on no table: a zero normal and
-# every point 1 m above it, "a table far below" to GrOpt's table cost and the energy's heights.
-NO_TABLE = (0.0, 0.0, 0.0, 1.0)
-
-
 def plane_in_frame(plane, T_frame_source: np.ndarray) -> tuple[np.ndarray, float]:
     """A plane (normal, offset), ``x @ normal + offset = 0`` for points x of the source frame,
     in the frame of ``T_frame_source`` (4, 4)."""

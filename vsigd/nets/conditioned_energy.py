@@ -30,34 +30,14 @@ from vsigd.geometry import se3
 # Clouds bigger than this are subsampled before encoding: the encoder trains on at most 2048
 # points (configs/grasp_ebm.yaml) and pools per cell, so more points add time, not information.
 MAX_ENCODER_POINTS = 2048
-# A query's height above the table is read within this range (metres, clamped to +-1 after
-# dividing by it): the Panda's fingers are 5 cm long and its palm 6-10 cm above the pinch
-# centre, so a hand whose every query lies 10 cm above the table is as free as in the air.
-TABLE_HEIGHT_RANGE_M = 0.1
 
 
 def input_width(shape_net, positions: bool, sdf_values: bool = False,
-                cloud_distance: bool = False, cloud_offset: bool = False,
-                table_height: bool = False) -> int:
+                cloud_distance: bool = False, cloud_offset: bool = False) -> int:
     """Per-point width of what hand_features returns: shape features (+ 3 coordinates)
-    (+ the decoded SDF value) (+ the distance to the cloud) (+ the offset to it, 3)
-    (+ the height above the table)."""
+    (+ the decoded SDF value) (+ the distance to the cloud) (+ the offset to it, 3)."""
     return (shape_net.feature_dim + (3 if positions else 0) + (1 if sdf_values else 0)
-            + (1 if cloud_distance else 0) + (3 if cloud_offset else 0)
-            + (1 if table_height else 0))
-
-
-def table_heights(queries_m: torch.Tensor, planes: torch.Tensor | None) -> torch.Tensor:
-    """(B, N, P, 3) queries in metres (each object's centred frame), (B, 4) support planes
-    [normal, offset] in the same frames (vsigd.geometry.transforms.NO_TABLE for an object on
-    none; None: no object on a table) -> (B, N, P, 1) each query's height above its table
-    over TABLE_HEIGHT_RANGE_M, clamped to [-1, 1]: 1 far above (or no table), 0 on it,
-    negative inside it."""
-    if planes is None:
-        return queries_m.new_ones(*queries_m.shape[:-1], 1)
-    planes = planes.to(queries_m)
-    height = (queries_m * planes[:, None, None, :3]).sum(-1) + planes[:, None, None, 3]
-    return (height / TABLE_HEIGHT_RANGE_M).clamp(-1.0, 1.0)[..., None]
+            + (1 if cloud_distance else 0) + (3 if cloud_offset else 0))
 
 
 def offset_to_cloud(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
@@ -88,8 +68,7 @@ def nearest_indices(queries: torch.Tensor, cloud: torch.Tensor) -> torch.Tensor:
 def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
                   points_gripper: torch.Tensor, positions: bool,
                   sdf_values: bool = False, cloud: torch.Tensor | None = None,
-                  cloud_offset: bool = False, table_height: bool = False,
-                  planes: torch.Tensor | None = None) -> torch.Tensor:
+                  cloud_offset: bool = False) -> torch.Tensor:
     """The shape features at gripper-attached points moved by the poses: (B, N, 4, 4)
     T_ctr_grasp of B objects (code, scale (B,)) and (P, 3) gripper-frame points -> (B, N, P, F),
     with the queries' normalised coordinates first when ``positions``, then the shape model's
@@ -97,26 +76,24 @@ def hand_features(shape_net, code, T_ctr_grasp: torch.Tensor, scale: torch.Tenso
     the objects' normalised clouds ``cloud`` (B, M, 3), each query's distance to the nearest
     cloud point (normalised units), and with ``cloud_offset`` the vector to that point in the
     gripper's frame (which side of a pad the surface lies on: an unsigned distance reads the
-    same for a pad just outside a wall and one just inside it), then with ``table_height``
-    each query's height above the objects' support ``planes`` (``table_heights``)."""
+    same for a pad just outside a wall and one just inside it)."""
     flat, parts = _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions,
-                                sdf_values, cloud, cloud_offset, table_height, planes)
+                                sdf_values, cloud, cloud_offset)
     parts.append(shape_net.features(code, flat).view(*T_ctr_grasp.shape[:2],
                                                       len(points_gripper), -1))
     return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
 
 def _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions, sdf_values,
-                  cloud, cloud_offset, table_height=False, planes=None):
+                  cloud, cloud_offset):
     """hand_features' pieces before the shape features: (the queries (B, N * P, 3) in the
     normalised frame, the list of (B, N, P, k) inputs that precede the features)."""
     B, N = T_ctr_grasp.shape[:2]
     # the queries' positions in float32 even under mixed precision: bf16 would round them to
     # ~1 mm at the noise levels the sampler ends on
     with torch.autocast(T_ctr_grasp.device.type, enabled=False):
-        metres = se3.transform_points(T_ctr_grasp.float(), points_gripper.float())  # (B,N,P,3)
-        heights = table_heights(metres, planes) if table_height else None
-        queries = metres / scale.float().view(B, 1, 1, 1)
+        queries = se3.transform_points(T_ctr_grasp.float(), points_gripper.float())  # (B,N,P,3) m
+        queries = queries / scale.float().view(B, 1, 1, 1)
     flat = queries.reshape(B, -1, 3)
     parts = [queries] if positions else []
     if sdf_values:
@@ -127,8 +104,6 @@ def _query_inputs(shape_net, code, T_ctr_grasp, scale, points_gripper, positions
             parts.append(offset.norm(dim=-1, keepdim=True))
             if cloud_offset:  # R^T v: the offsets in the gripper's frame
                 parts.append(offset @ T_ctr_grasp[..., :3, :3].float())
-    if heights is not None:
-        parts.append(heights)
     return flat, parts
 
 
@@ -171,8 +146,7 @@ class ConditionedEnergy:
         """Per-point input width of the network: shape features (+ 3 coordinates) (+ SDF)
         (+ distance to the cloud) (+ offset to it)."""
         return input_width(self.shape_net, self.net.positions, self.net.sdf_values,
-                           self.net.cloud_distance, self.net.cloud_offset,
-                           self.net.table_height)
+                           self.net.cloud_distance, self.net.cloud_offset)
 
     def encode(self, points_norm: torch.Tensor) -> torch.Tensor:
         """(B, P, 3) normalised clouds -> the shape code (pi_hat) that the energy reads."""
@@ -180,13 +154,10 @@ class ConditionedEnergy:
             return self.shape_net.decode(self.shape_net.encode(points_norm).mu)
 
     def __call__(self, code, T_ctr_grasp: torch.Tensor, scale: torch.Tensor,
-                 sigma, cloud: torch.Tensor | None = None,
-                 planes: torch.Tensor | None = None) -> torch.Tensor:
+                 sigma, cloud: torch.Tensor | None = None) -> torch.Tensor:
         """E for (B, N, 4, 4) poses of B objects (code, scale (B,)) at noise ``sigma``, (B, N);
         ``cloud``: the objects' normalised clouds (B, M, 3), needed by a network that reads
-        the distance to them; ``planes``: their support planes (B, 4) in their centred frames
-        (NO_TABLE rows for objects on none; None: all in free space), which a network that
-        reads the height above the table sees."""
+        the distance to them."""
         B, N = T_ctr_grasp.shape[:2]
         if self.net.cloud_distance and cloud is None:
             raise ValueError("this energy network reads distances to the cloud: pass cloud=")
@@ -194,7 +165,7 @@ class ConditionedEnergy:
                                  self.net.points_gripper, self.net.positions,
                                  self.net.sdf_values,
                                  cloud if self.net.cloud_distance else None,
-                                 self.net.cloud_offset, self.reads_table, planes)
+                                 self.net.cloud_offset)
         sigma, level = self._noise_level(sigma, features, B, N)
         return self.net(features, level) / sigma
 
@@ -204,26 +175,18 @@ class ConditionedEnergy:
         sigma = torch.as_tensor(sigma, dtype=like.dtype, device=like.device)
         return sigma, self.schedule.normalized_log(sigma).expand(B, N)
 
-    @property
-    def reads_table(self) -> bool:
-        """Whether the network reads each query's height above the support plane."""
-        return self.net.table_height
-
-    def condition(self, clouds: list[np.ndarray], norms, rng, device, planes=None):
+    def condition(self, clouds: list[np.ndarray], norms, rng, device):
         """The energy of B objects for the sampler: ``energy_fn(T_ctr_grasp, sigma) -> (B, N)``.
 
         ``clouds``: each object's cloud (P_b, 3) in metres; ``norms``: their normalisations
-        (vsigd.geometry.normalization), which define each object's centred frame; ``planes``:
-        (B, 4) their support planes in those frames (NO_TABLE rows for none) or None.
+        (vsigd.geometry.normalization), which define each object's centred frame.
         """
         code, scale, cloud = conditioning_inputs(self.encode, clouds, norms, rng, device)
-        if not self.reads_table:
-            planes = None
         if hasattr(self.shape_net, "mapped_planes"):
-            return self._mapped_energy(code, scale, cloud, planes)
-        return lambda T, sigma: self(code, T, scale, sigma, cloud, planes)
+            return self._mapped_energy(code, scale, cloud)
+        return lambda T, sigma: self(code, T, scale, sigma, cloud)
 
-    def _mapped_energy(self, code, scale, cloud, planes=None):
+    def _mapped_energy(self, code, scale, cloud):
         """The same energy as ``self(code, ...)``, with the network's per-point map applied to
         the shape planes once instead of to every query's features: the sampler's queries read
         point_dim (16) channels instead of the planes' 3C (96), and neither the wide features
@@ -240,8 +203,7 @@ class ConditionedEnergy:
         def energy_fn(T, sigma):
             B, N = T.shape[:2]
             flat, parts = _query_inputs(self.shape_net, code, T, scale, net.points_gripper,
-                                        net.positions, net.sdf_values, cloud, net.cloud_offset,
-                                        self.reads_table, planes)
+                                        net.positions, net.sdf_values, cloud, net.cloud_offset)
             codes = self.shape_net.mapped_features(mapped, flat).view(B, N, net.num_points, -1)
             if parts:
                 codes = codes + torch.cat(parts, dim=-1) @ other_weight.T

@@ -108,10 +108,6 @@ class GraspEnergyNet(nn.Module):
         cloud_offset: with ``cloud_distance``, also the vector from each query to that nearest
             point in the gripper's frame: on which side of a pad the surface lies (inside the
             closing region or past the finger), which the unsigned distance cannot say.
-        table_height: the caller also appends each query point's height above the table the
-            object stands on (vsigd.nets.conditioned_energy.table_heights; an object in free
-            space reads as a table far below): one model for objects on a table, whose grasps
-            may not reach below it, and in free space, whose grasps come from every side.
         point_dim: width of the shared per-point map (F is inferred on the first call).
         hidden: width of the feature extractor; 256 keeps one sampler step for 100 grasps at
             ~10 ms on 2 CPU cores (SE(3)-DiF uses 512 on a GPU).
@@ -132,7 +128,7 @@ class GraspEnergyNet(nn.Module):
     def __init__(self, query_points: str = "gripper", num_points: int = 32, points_seed: int = 0,
                  positions: bool = True, sdf_values: bool = False,
                  cloud_distance: bool = False, cloud_offset: bool = False,
-                 table_height: bool = False, point_dim: int = 16,
+                 point_dim: int = 16,
                  hidden: int = 256, layers: int = 10, dropout: float = 0.1, noise_dim: int = 64,
                  fourier_scale: float = 4.0, head_hidden: int = 256, activation: str = "relu",
                  film_rank: int | None = None):
@@ -151,7 +147,6 @@ class GraspEnergyNet(nn.Module):
         self.sdf_values = sdf_values
         self.cloud_distance = cloud_distance
         self.cloud_offset = cloud_offset
-        self.table_height = table_height
         self.point_map = nn.LazyLinear(point_dim)  # F comes from the shape model
         self.noise_features = GaussianFourierFeatures(noise_dim, fourier_scale)
         cond_dim = len(points) * point_dim + noise_dim

@@ -8,8 +8,7 @@ One function, ``sample_grasps``, serves the Python API (vsigd.grasping.GraspGene
 validation callback and ``evaluate`` (the network and the oracle alike), so a test of the
 sampler tests the thing that runs. An energy model is anything with
 ``condition(clouds, norms, rng, device) -> energy_fn(T_ctr_grasp, sigma)``
-(vsigd.nets.conditioned_energy.ConditionedEnergy, vsigd.sampling.oracle.OracleEnergy); one whose
-``reads_table`` is true is also given the objects' support planes (``planes=``).
+(vsigd.nets.conditioned_energy.ConditionedEnergy, vsigd.sampling.oracle.OracleEnergy).
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ import numpy as np
 import torch
 
 from vsigd.geometry.normalization import RADIUS_MARGIN, Normalization
-from vsigd.geometry.transforms import NO_TABLE
 from vsigd.sampling.gropt import GrOpt, GrOptConfig
 from vsigd.sampling.langevin import LangevinConfig, langevin_sample, sample_prior
 from vsigd.sampling.resting_side import sample_on_resting_side
@@ -236,11 +234,7 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
     gropt_clouds = clouds if gropt_clouds is None else gropt_clouds
     generator = torch.Generator().manual_seed(seed)
     norms = [Normalization.fit(c) for c in clouds]
-    planes_ctr = _centred_planes(planes, norms, device)
-    if getattr(energy_model, "reads_table", False):
-        energy_fn = energy_model.condition(clouds, norms, rng, device, planes=planes_ctr)
-    else:
-        energy_fn = energy_model.condition(clouds, norms, rng, device)
+    energy_fn = energy_model.condition(clouds, norms, rng, device)
     if initial is None:
         radius = torch.tensor([n.scale for n in norms], dtype=torch.float32) / RADIUS_MARGIN
         T0 = sample_prior(len(clouds), count, radius, generator).to(device)
@@ -258,6 +252,7 @@ def _candidates(energy_model, clouds: list[np.ndarray], count: int, sampler: Lan
                                for c, n in zip(gropt_clouds, norms, strict=True)])
         points_ctr = torch.as_tensor(points_ctr, dtype=torch.float32, device=device)
         gropt_cost = GrOpt(gripper_sdf, gropt, translation_scale).to(device)
+        planes_ctr = _centred_planes(planes, norms, device)
         costs.append(lambda T: gropt_cost(T, points_ctr, planes_ctr))
     final_cost = (lambda T: sum(c(T) for c in costs)) if costs else None
 
@@ -283,7 +278,7 @@ def _centred_planes(planes, norms, device) -> torch.Tensor | None:
     a cloud without one gets a plane far below it (a zero normal, a positive offset)."""
     if planes is None or all(p is None for p in planes):
         return None
-    rows = [list(NO_TABLE) if p is None else [*p[0], p[1] + float(p[0] @ n.center)]
+    rows = [[0.0, 0.0, 0.0, 1.0] if p is None else [*p[0], p[1] + float(p[0] @ n.center)]
             for p, n in zip(planes, norms, strict=True)]
     return torch.tensor(rows, dtype=torch.float32, device=device)
 

@@ -30,17 +30,6 @@ from vsigd.sampling.settings import GraspSettings
 from vsigd.tasks.shape_conditioning import ShapeConditionedTask, resolve_shape_model
 
 
-def centred_planes(batch) -> torch.Tensor | None:
-    """(B, 4) a batch's support planes (``table_plane``: normal, offset in the item's frame;
-    vsigd.data.grasp_data) in the frames centred on each item's normalisation, as the grasps
-    ``T_ctr_grasp`` are; None for a batch without them (all in free space)."""
-    if "table_plane" not in batch:
-        return None
-    plane = batch["table_plane"].clone()
-    plane[:, 3] += (plane[:, :3] * batch["center"]).sum(-1)
-    return plane
-
-
 class GraspEBMTask(ShapeConditionedTask):
     stage = "grasp_ebm"
     monitor = "val/dsm_loss"
@@ -123,8 +112,7 @@ class GraspEBMTask(ShapeConditionedTask):
     def _loss(self, batch, generator=None, averaged: bool = False, sigma=None):
         energy = self.conditioned_energy(averaged)
         code = energy.encode(batch["points"])
-        planes = centred_planes(batch) if energy.reads_table else None
-        return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"], planes),
+        return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"]),
                         batch["T_ctr_grasp"], self.schedule, self.translation_scale,
                         self.weighting, generator=generator, sigma=sigma)
 
