@@ -103,6 +103,13 @@ def test_dropped_objects_come_to_rest_on_the_table():
     depth, instances = render_scene(scene, np.array([[1, 0, 0, 0], [0, -1, 0, 0],
                                                       [0, 0, -1, 0.8], [0, 0, 0, 1.0]]))
     assert set(np.unique(instances)) <= {0, 1, 2, 3} and (instances > 0).sum() > 100
+    # blades 3 mm thin, dropped flat and on edge: each at rest on the table, none through it
+    blade = trimesh.creation.box([0.2, 0.02, 0.003])
+    for seed in range(4):
+        thin = drop_scene([blade, blade.copy(), box], ["k1", "k2", "a"], [0.05, 0.05, 0.1],
+                          [0.5, 0.5, 1.0], seed=seed)
+        lowest = [m.bounds[0, 2] for m in thin.world_meshes()]
+        assert len(lowest) >= 2 and min(lowest) > -0.003, (seed, lowest)
 
 
 @pytest.mark.slow  # a minute or more: scenes dropped, planned three ways, cleared

@@ -35,6 +35,14 @@ SETTLE_SECONDS = 2.0
 SETTLE_STEP = 1.0 / 240.0  # pybullet's default step
 # An object that came to rest beyond the table's edge is left out of the scene.
 TABLE_HALF_M = TABLE_SIZE_M[0] / 2
+# The table the objects are dropped on, in the physics only: the rendered one's top (z = 0) and
+# width, half a metre deep. A knife a few millimetres thin can pass through a 2 cm slab within
+# one step: one of the test split's scenes lost a knife 66 m below the table that way, and the
+# camera aimed at the scene's middle then saw nothing.
+DROP_TABLE_DEPTH_M = 0.5
+# An object rests on the table when its lowest point lies above this (metres); one below fell
+# through it or off its edge, and the scene leaves it out.
+RESTING_FLOOR_M = -0.01
 
 
 @dataclass
@@ -65,9 +73,10 @@ def drop_scene(meshes, names, masses, frictions, seed: int) -> Scene:
     bullet = BulletClient(connection_mode=pybullet.DIRECT)
     try:
         bullet.setGravity(0, 0, -9.81)
-        table = bullet.createCollisionShape(pybullet.GEOM_BOX,
-                                            halfExtents=[s / 2 for s in TABLE_SIZE_M])
-        bullet.createMultiBody(0, table, basePosition=[0, 0, -TABLE_SIZE_M[2] / 2])
+        table = bullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=[*(s / 2 for s in TABLE_SIZE_M[:2]),
+                                            DROP_TABLE_DEPTH_M / 2])
+        bullet.createMultiBody(0, table, basePosition=[0, 0, -DROP_TABLE_DEPTH_M / 2])
         bodies, floor = [], 0.0
         for mesh, mass, friction in zip(meshes, masses, frictions, strict=True):
             hull = mesh.convex_hull
@@ -94,7 +103,9 @@ def drop_scene(meshes, names, masses, frictions, seed: int) -> Scene:
     finally:
         bullet.disconnect()
     poses = np.array(poses)
-    on_table = np.abs(poses[:, :2, 3]).max(axis=1) < TABLE_HALF_M
+    lowest = np.array([(mesh.vertices @ T[:3, :3].T + T[:3, 3])[:, 2].min()
+                       for mesh, T in zip(meshes, poses, strict=True)])
+    on_table = (np.abs(poses[:, :2, 3]).max(axis=1) < TABLE_HALF_M) & (lowest > RESTING_FLOOR_M)
     keep = np.flatnonzero(on_table)
     return Scene([meshes[i] for i in keep], poses[keep], [names[i] for i in keep],
                  [masses[i] for i in keep], [frictions[i] for i in keep])
