@@ -139,8 +139,11 @@ def run_scene(scene_index, scene, judge, plans, cfg):
             held += int(verdict.success.sum())
             hits += int((verdict.reason == "collision").sum())
             table += int((verdict.reason == "table_collision").sum())
-        clearance = clear_table(scene, judge, lambda d, i, c, r, plan=plan: plan(
-            d, i, c, r, scene_index)[0], cfg.seed, workers=cfg.workers)
+        # the clearance's first round sees the image just planned for (the same render, the
+        # same noise draw), so it takes that plan instead of sampling it again
+        clearance = clear_table(scene, judge, lambda d, i, c, r, plan=plan, first=grasps: (
+            first if r == 0 else plan(d, i, c, r, scene_index)[0]), cfg.seed,
+            workers=cfg.workers)
         for a in clearance.attempts:
             attempts.append({"scene": scene_index, "method": method, **a})
         rows.append({"scene": scene_index, "method": method, "objects": len(scene.meshes),
