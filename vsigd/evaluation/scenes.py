@@ -69,6 +69,8 @@ def drop_scene(meshes, names, masses, frictions, seed: int) -> Scene:
     from pybullet_utils.bullet_client import BulletClient
     from scipy.spatial.transform import Rotation
 
+    from vsigd.geometry.transforms import transform_points
+
     rng = np.random.default_rng(seed)
     bullet = BulletClient(connection_mode=pybullet.DIRECT)
     try:
@@ -103,7 +105,7 @@ def drop_scene(meshes, names, masses, frictions, seed: int) -> Scene:
     finally:
         bullet.disconnect()
     poses = np.array(poses)
-    lowest = np.array([(mesh.vertices @ T[:3, :3].T + T[:3, 3])[:, 2].min()
+    lowest = np.array([transform_points(T, mesh.vertices)[:, 2].min()
                        for mesh, T in zip(meshes, poses, strict=True)])
     on_table = (np.abs(poses[:, :2, 3]).max(axis=1) < TABLE_HALF_M) & (lowest > RESTING_FLOOR_M)
     keep = np.flatnonzero(on_table)
