@@ -1,8 +1,10 @@
 """GraspEBM training throughput of real `vsigd fit` runs: one process on all the cores against
-DDP with one process per core (the same global batch), in float32 and bf16-mixed.
+DDP with one process per core (the same global batch), in float32 and bf16-mixed, and with
+cloud variants (``data.init_args.cloud_variants``: each object's clouds encoded once an epoch).
 
     .venv/bin/python benchmarks/bench_training_processes.py --data data/acronym_subset \\
         --shape-ckpt runs/acronym/shape_vae/checkpoints/last.ckpt [--steps 160 --skip 40]
+    .venv/bin/python benchmarks/bench_training_processes.py ... --no-ddp --cloud-variants 0 1 2
 
 Each setting is a `python -m vsigd fit --config configs/grasp_ebm.yaml` for ``--steps``
 optimiser steps (no validation, no checkpoint), timed by a callback from step ``--skip`` (the
@@ -50,7 +52,8 @@ class StepTimer(L.Callback):
                 "seconds": time.perf_counter() - self.start, "losses": self.losses}))
 
 
-def run(name: str, args, processes: int, threads: int, precision: str, folder: Path) -> dict:
+def run(name: str, args, processes: int, threads: int, precision: str, folder: Path,
+        variants: int = 0) -> dict:
     out = folder / f"{name}.json"
     batch = 8 // processes
     callbacks = folder / f"{name}_callbacks.yaml"
@@ -65,7 +68,8 @@ def run(name: str, args, processes: int, threads: int, precision: str, folder: P
                "trainer.num_sanity_val_steps=0", "trainer.enable_progress_bar=false",
                "trainer.enable_model_summary=false", f"trainer.precision={precision}",
                "trainer.accelerator=cpu", f"trainer.devices={processes}",
-               f"trainer.strategy={'ddp' if processes > 1 else 'auto'}"]
+               f"trainer.strategy={'ddp' if processes > 1 else 'auto'}",
+               f"data.init_args.cloud_variants={variants}"]
     env = {**os.environ, "OMP_NUM_THREADS": str(threads),
            "PYTHONPATH": os.pathsep.join([str(REPO / "benchmarks"), str(REPO)])}
     done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True)
@@ -75,7 +79,7 @@ def run(name: str, args, processes: int, threads: int, precision: str, folder: P
     losses = result["losses"]
     return {"name": name, "steps_per_s": result["steps"] / result["seconds"],
             "loss": sum(losses) / len(losses), "processes": processes, "threads": threads,
-            "precision": precision}
+            "precision": precision, "cloud_variants": variants}
 
 
 def main(argv=None) -> int:
@@ -87,6 +91,10 @@ def main(argv=None) -> int:
     p.add_argument("--processes", type=int, default=2)
     p.add_argument("--threads", type=int, default=2, help="torch threads of the one process")
     p.add_argument("--precisions", nargs="+", default=["32-true", "bf16-mixed"])
+    p.add_argument("--cloud-variants", nargs="+", type=int, default=[0],
+                   help="clouds per object and epoch (0: a fresh one per item, the default)")
+    p.add_argument("--ddp", action=argparse.BooleanOptionalAction, default=True,
+                   help="also the DDP runs (--no-ddp: one process only)")
     args = p.parse_args(argv)
     if 8 % args.processes:
         p.error(f"--processes must divide the global batch of 8 objects, got {args.processes}")
@@ -94,12 +102,19 @@ def main(argv=None) -> int:
         folder = Path(tmp)
         rows = []
         for precision in args.precisions:
-            rows.append(run(f"one_{precision}", args, 1, args.threads, precision, folder))
-            rows.append(run(f"ddp_{precision}", args, args.processes, 1, precision, folder))
-            for r in rows[-2:]:
-                print(f"{r['processes']} process(es) x {r['threads']} thread(s), "
-                      f"{r['precision']}: {r['steps_per_s']:.2f} steps/s, mean DSM loss "
-                      f"{r['loss']:.4f} over steps {args.skip}-{args.steps}", flush=True)
+            for i, variants in enumerate(args.cloud_variants):
+                # a name of its own per run: a run_dir that holds a checkpoint would resume
+                tag = f"{precision}_variants{variants}_{i}"
+                new = [run(f"one_{tag}", args, 1, args.threads, precision, folder, variants)]
+                if args.ddp:
+                    new.append(run(f"ddp_{tag}", args, args.processes, 1, precision, folder,
+                                   variants))
+                for r in new:
+                    print(f"{r['processes']} process(es) x {r['threads']} thread(s), "
+                          f"{r['precision']}, cloud_variants {variants}: "
+                          f"{r['steps_per_s']:.2f} steps/s, mean DSM loss {r['loss']:.4f} over "
+                          f"steps {args.skip}-{args.steps}", flush=True)
+                rows += new
         base = rows[0]["steps_per_s"]
         print("\n" + "\n".join(f"{r['name']}: {r['steps_per_s'] / base:.2f}x" for r in rows))
     return 0

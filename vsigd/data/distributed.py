@@ -42,10 +42,13 @@ def object_groups(dataset: Dataset) -> list[np.ndarray]:
 
 class ObjectSampler(DistributedSampler):
     """A DistributedSampler (so Lightning keeps it, and calls ``set_epoch``) that deals objects,
-    not items, to the ranks."""
+    not items, to the ranks. ``tag_epochs``: it yields (epoch, index) pairs, for datasets whose
+    items depend on the epoch (vsigd.data.grasp_data's cloud variants)."""
 
-    def __init__(self, dataset: Dataset, num_replicas: int, rank: int, seed: int = 0):
+    def __init__(self, dataset: Dataset, num_replicas: int, rank: int, seed: int = 0,
+                 tag_epochs: bool = False):
         super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=seed)
+        self.tag_epochs = tag_epochs
         self.groups = object_groups(dataset)
         if len(self.groups) < num_replicas:
             raise ValueError(f"{len(self.groups)} training objects cannot be split across "
@@ -72,7 +75,8 @@ class ObjectSampler(DistributedSampler):
         return min(sum(len(self.groups[k]) for k in objects) for objects in ranks)
 
     def __iter__(self):
-        return iter(self._indices(self.epoch).tolist())
+        indices = self._indices(self.epoch).tolist()
+        return iter([(self.epoch, i) for i in indices] if self.tag_epochs else indices)
 
     def __len__(self) -> int:
         return self._length(self.assignment(self.epoch))

@@ -11,6 +11,13 @@ would see them (vsigd.data.depth_noise): a fresh draw for each training item, th
 in every validation. With ``table_prob`` > 0 that share of the items shows the object resting on
 a table in one of its stable poses, with only the grasps that clear the table
 (vsigd.data.resting_poses), turned about the vertical alone.
+
+With ``cloud_variants`` = K > 0 an object shows only K clouds in an epoch (its "variants": the
+view, the points, their number, the rotation and any table pose drawn once per object, variant
+and epoch), each item one of them with grasps of its own draw. The shape model then encodes
+each variant once an epoch instead of once an item (vsigd.tasks.grasp_ebm caches the codes): a
+frozen encoder's work falls by ``repeats / K``. The items carry ``variant`` (a key unique to the
+object, epoch and variant) and ``num_points`` (batches are padded, vsigd.data.items.PadCollate).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from vsigd.data.depth_noise import DepthNoise, check_level, dataset_view_camera,
 from vsigd.data.items import (
     CloudSpec,
     ObjectItems,
+    PadCollate,
     PointCountCollate,
     SplitDataModule,
     random_rotation,
@@ -92,7 +100,8 @@ class ViewNoise:
 class GraspDataset(ObjectItems):
     def __init__(self, root, split: str, num_points: int = 1024, num_grasps: int = 32,
                  cloud: CloudSpec | None = None, rotate: bool | str = True, repeats: int = 1,
-                 seed: int = 0, view_noise: float = 0.0, table_prob: float = 0.0):
+                 seed: int = 0, view_noise: float = 0.0, table_prob: float = 0.0,
+                 cloud_variants: int = 0, variant_sizes: tuple[int, int] | None = None):
         manifest = load_manifest(root)
         self.view_noise = ViewNoise(root, manifest, view_noise)
         objects = sound_objects(root, manifest, split)
@@ -112,6 +121,10 @@ class GraspDataset(ObjectItems):
             raise ValueError(f"table_prob must be in [0, 1] (the share of items on a table), got "
                              f"{table_prob}")
         self.table_prob = table_prob
+        self.variants = check_variants(cloud_variants) if self.training else 0
+        self.variant_sizes = variant_sizes or (num_points, num_points)
+        # drawn from torch's stream at set-up, so seed_everything fixes the variants of a run
+        self.variant_seed = int(torch.randint(0, 2**62, ()).item()) if self.variants else 0
         self._resting = {}  # object id -> RestingPoses, computed on first use
 
     def _table_pose(self, object_id: str, group, usable: np.ndarray, rng):
@@ -127,9 +140,12 @@ class GraspDataset(ObjectItems):
         k = rest.draw(usable, rng)
         return None if k is None else (rest.poses[k], rest.clear[k])
 
-    def _cloud_and_grasps(self, group, rng, object_id: str = ""):
+    def _cloud_and_grasps(self, group, rng, object_id: str = "", grasp_rng=None,
+                          num_points: int | None = None):
         """(cloud (P, 3) metres, successful grasps valid for it (G, 4, 4), whether the object
-        rests on a table: then both are in the table's frame, z up from its top)."""
+        rests on a table: then both are in the table's frame, z up from its top). The cloud
+        (``num_points``, default the dataset's) from ``rng``, the grasps from ``grasp_rng``
+        (default ``rng``)."""
         success = group["grasps/success"][()].astype(bool)
         table = None
         if self.table_prob and rng.random() < self.table_prob:
@@ -154,9 +170,11 @@ class GraspDataset(ObjectItems):
         if not partial:
             keep = success
             cloud = group["pointcloud/full/points"][()]
-        cloud = cloud[rng.choice(len(cloud), self.num_points, replace=len(cloud) < self.num_points)]
+        n = num_points or self.num_points
+        cloud = cloud[rng.choice(len(cloud), n, replace=len(cloud) < n)]
         pool = np.flatnonzero(keep)
-        take = rng.choice(pool, self.num_grasps, replace=len(pool) < self.num_grasps)
+        take = (grasp_rng or rng).choice(pool, self.num_grasps,
+                                         replace=len(pool) < self.num_grasps)
         grasps = group["grasps/transforms"][()][take].astype(np.float64)  # h5py refuses repeats
         cloud = cloud.astype(np.float64)
         if table is not None:
@@ -164,15 +182,39 @@ class GraspDataset(ObjectItems):
             cloud, grasps = cloud @ T[:3, :3].T + T[:3, 3], T @ grasps
         return cloud, grasps, table is not None
 
-    def _item(self, index: int) -> dict:
-        object_id, shard = self.objects[index % len(self.objects)]
+    def _item(self, index) -> dict:
+        epoch, index = index if isinstance(index, tuple) else (None, index)
+        j = index % len(self.objects)
+        object_id, shard = self.objects[j]
         group = self.reader.group(shard, object_id)
         rng = self._rng(index)
-        points, grasps, on_table = self._cloud_and_grasps(group, rng, object_id)
+        cloud_rng, n, variant = rng, None, None
+        if self.variants:
+            if epoch is None:
+                raise RuntimeError("cloud_variants: items are indexed (epoch, index) by "
+                                   "GraspDataModule's training loader (vsigd.data.distributed."
+                                   "ObjectSampler with tag_epochs)")
+            k = int(rng.integers(self.variants))
+            cloud_rng = np.random.default_rng([self.variant_seed, epoch, j, k])
+            n = int(cloud_rng.integers(self.variant_sizes[0], self.variant_sizes[1] + 1))
+            variant = f"{object_id}@{epoch}.{k}"
+        points, grasps, on_table = self._cloud_and_grasps(group, cloud_rng, object_id, rng, n)
         rotate = self.rotate if self.training else "none"
         if on_table and rotate != "none":  # an object on a table turns about the vertical only
             rotate = "z"
-        return grasp_item(object_id, group, points, grasps, rng, rotate)
+        item = grasp_item(object_id, group, points, grasps, cloud_rng, rotate)
+        if variant is not None:
+            item.update(variant=variant, num_points=n)
+        return item
+
+
+def check_variants(cloud_variants) -> int:
+    """``cloud_variants`` as a count of clouds per object and epoch (0: a fresh one per item)."""
+    if isinstance(cloud_variants, bool) or not isinstance(cloud_variants, int) \
+            or cloud_variants < 0:
+        raise ValueError(f"cloud_variants must be a whole number >= 0 (clouds per object and "
+                         f"epoch; 0: a fresh cloud for every item), got {cloud_variants!r}")
+    return cloud_variants
 
 
 class RefitCollate(PointCountCollate):
@@ -200,7 +242,8 @@ class GraspDataModule(SplitDataModule):
                  num_points: int | list[int] = 1024, num_grasps: int = 32, cloud: str = "mixed",
                  partial_prob: float = 0.5, rotate: bool | str = True, repeats: int = 1,
                  seed: int = 0, view_noise: float = 0.0,
-                 extra_train_roots: list[str] | None = None, table_prob: float = 0.0):
+                 extra_train_roots: list[str] | None = None, table_prob: float = 0.0,
+                 cloud_variants: int = 0):
         """
         Args:
             root: a folder written by ``python -m data_prep build``.
@@ -223,17 +266,23 @@ class GraspDataModule(SplitDataModule):
             table_prob: the share of items that show the object resting on a table in a
                 stable pose, with only the grasps that clear the table (for a model used on
                 table tops; vsigd.data.resting_poses).
+            cloud_variants: clouds per object and epoch (0: a fresh one for every item; K: K
+                variants, each encoded once an epoch by the frozen shape model, so training
+                steps are faster; the module's docstring). Each variant draws its own size
+                from ``num_points``.
         """
         super().__init__()
         self.save_hyperparameters()
         self._set_clouds(num_points, cloud, partial_prob)
-        self.collate = RefitCollate(num_points)
+        self.tag_epochs = check_variants(cloud_variants) > 0
+        self.collate = PadCollate() if self.tag_epochs else RefitCollate(num_points)
 
     def _dataset(self, split: str, repeats: int = 1, root=None):
         h = self.hparams
         root = root or h.root
         dataset = GraspDataset(root, split, self.max_points, h.num_grasps, self.cloud,
-                               h.rotate, repeats, h.seed, h.view_noise, h.table_prob)
+                               h.rotate, repeats, h.seed, h.view_noise, h.table_prob,
+                               h.get("cloud_variants", 0), self.point_range)
         if dataset.skipped:
             warnings.warn(f"{root} ({split}): {len(dataset.skipped)} object(s) without a "
                           f"successful grasp left out: {', '.join(dataset.skipped[:10])}",

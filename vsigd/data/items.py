@@ -4,6 +4,7 @@ vsigd.data.critic_data build on these)."""
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import lightning as L
@@ -62,7 +63,8 @@ class ObjectItems(Dataset):
         try:
             return self._item(index)
         except (OSError, KeyError) as e:  # a shard damaged inside: the quick check passed it
-            object_id, shard = self.objects[index % len(self.objects)]
+            i = index[1] if isinstance(index, tuple) else index  # (epoch, index): see ObjectSampler
+            object_id, shard = self.objects[i % len(self.objects)]
             root = self.reader.root
             raise OSError(f"object {object_id} of shard {root / 'shards' / shard} could not be "
                           f"read ({e}); check the dataset with `python -m data_prep inspect "
@@ -93,16 +95,46 @@ class PointCountCollate:
         return batch
 
 
+class JoinedItems(ConcatDataset):
+    """Datasets joined, indexed as ConcatDataset is or by (epoch, index) pairs (ObjectSampler's
+    ``tag_epochs``), which reach the dataset that holds the index as (epoch, its own index)."""
+
+    def __getitem__(self, index):
+        if not isinstance(index, tuple):
+            return super().__getitem__(index)
+        epoch, index = index
+        part = bisect.bisect_right(self.cumulative_sizes, index)
+        start = self.cumulative_sizes[part - 1] if part else 0
+        return self.datasets[part][(epoch, index - start)]
+
+
+class PadCollate:
+    """Stacks items whose clouds differ in size (each its own ``num_points``), the shorter ones
+    padded with their own first points: repeats change no nearest-point distance, and the
+    shape model encodes each cloud's own points (``num_points``), not the padding."""
+
+    def __call__(self, items):
+        size = max(len(item["points"]) for item in items)
+        for item in items:
+            item["points"] = item["points"][torch.arange(size) % len(item["points"])]
+        return torch.utils.data.default_collate(items)
+
+
 class SplitDataModule(L.LightningDataModule):
     """The splits of a dataset folder as loaders; subclasses say what an item is through
     ``_dataset(split, repeats)`` and set ``self.collate``. Training batches go through the
-    collate (random cloud sizes); evaluation batches keep full clouds, fixed."""
+    collate (random cloud sizes); evaluation batches keep full clouds, fixed. With
+    ``tag_epochs`` the training items are indexed (epoch, index) (ObjectSampler's), for items
+    that depend on the epoch (vsigd.data.grasp_data's cloud variants)."""
+
+    tag_epochs = False
 
     def _set_clouds(self, num_points, cloud: str, partial_prob: float):
         """Which clouds items carry (CloudSpec) and the batch sizes they are cut to."""
         self.cloud = CloudSpec(cloud, partial_prob)
         self.collate = PointCountCollate(num_points)
-        self.max_points = self.collate.range[1]
+        self.point_range = self.collate.range
+        self.max_points = self.point_range[1]
 
     def _dataset(self, split: str, repeats: int = 1, root=None):
         """The ``split`` of the dataset folder ``root`` (default: ``hparams.root``)."""
@@ -114,7 +146,7 @@ class SplitDataModule(L.LightningDataModule):
         h = self.hparams
         extra = list(h.get("extra_train_roots") or [])
         sets = [self._dataset("train", h.repeats, root) for root in [h.root, *extra]]
-        return sets[0] if len(sets) == 1 else ConcatDataset(sets)
+        return sets[0] if len(sets) == 1 else JoinedItems(sets)
 
     def setup(self, stage: str | None = None):
         if stage in ("fit", None):
@@ -133,10 +165,12 @@ class SplitDataModule(L.LightningDataModule):
 
     def train_dataloader(self):
         ranks = ddp_ranks(self)
-        if ranks is None:
+        if ranks is None and not self.tag_epochs:
             return self._loader(self.train_set, shuffle=True)
         # DDP: each rank its own objects (vsigd.data.distributed); Lightning keeps this sampler
-        sampler = ObjectSampler(self.train_set, *ranks, seed=self.hparams.seed)
+        # and calls its set_epoch (one process: a single rank that tags the epochs)
+        sampler = ObjectSampler(self.train_set, *(ranks or (1, 0)), seed=self.hparams.seed,
+                                tag_epochs=self.tag_epochs)
         return self._loader(self.train_set, shuffle=False, sampler=sampler)
 
     def val_dataloader(self):

@@ -9,6 +9,9 @@ object's cloud, computed once per object, are queried at the energy network's gr
 points moved by the grasp into the normalised shape frame. Grasps stay metric (``T_ctr_grasp``,
 vsigd.diffusion.lie); only the queries are normalised, so the model is size-invariant in what it
 reads and metric in what it outputs. ``finetune_shape`` trains the shape model along.
+Batches of cloud variants (vsigd.data.grasp_data, ``cloud_variants``) have each variant's code
+computed once an epoch and kept (``shape_codes``): the frozen shape model's output is the same
+for the same cloud, so the steps that show a variant again skip its encoding.
 
 The checkpoint carries the shape model itself, so inference needs only this one file.
 """
@@ -88,6 +91,7 @@ class GraspEBMTask(ShapeConditionedTask):
         self.sampler = sampler or LangevinConfig()
         self.gropt = gropt or GrOptConfig()
         self.selection = selection or SelectionConfig()
+        self._codes = {}  # variant key -> its shape code, this epoch's (shape_codes)
 
     def train(self, mode: bool = True):
         super().train(mode)
@@ -103,6 +107,25 @@ class GraspEBMTask(ShapeConditionedTask):
         net = self.ema.module if averaged and self.ema is not None else self.net
         return ConditionedEnergy(self.shape_net, net, self.schedule, self.finetune_shape)
 
+    def shape_codes(self, energy: ConditionedEnergy, batch) -> torch.Tensor:
+        """The shape codes of a batch: encoded afresh, or for a batch of cloud variants, each
+        variant's code from the first step of the epoch that showed it (its own
+        ``num_points`` points, not the batch's padding)."""
+        if "variant" not in batch:
+            return energy.encode(batch["points"])
+        if self.finetune_shape:
+            raise ValueError("cloud_variants keeps the frozen shape model's codes; with "
+                             "finetune_shape: true the model changes every step: set "
+                             "data.init_args.cloud_variants=0")
+        for b, key in enumerate(batch["variant"]):
+            if key not in self._codes:
+                n = int(batch["num_points"][b])
+                self._codes[key] = energy.encode(batch["points"][b:b + 1, :n])
+        return torch.cat([self._codes[key] for key in batch["variant"]])
+
+    def on_train_epoch_start(self):
+        self._codes.clear()  # the variants are drawn afresh every epoch
+
     def on_train_batch_end(self, outputs, batch, batch_idx):
         if self.ema is not None:
             self.ema.update_parameters(self.net)
@@ -111,7 +134,7 @@ class GraspEBMTask(ShapeConditionedTask):
 
     def _loss(self, batch, generator=None, averaged: bool = False, sigma=None):
         energy = self.conditioned_energy(averaged)
-        code = energy.encode(batch["points"])
+        code = self.shape_codes(energy, batch)
         return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"]),
                         batch["T_ctr_grasp"], self.schedule, self.translation_scale,
                         self.weighting, generator=generator, sigma=sigma)
