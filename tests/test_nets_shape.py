@@ -29,6 +29,47 @@ def test_plane_sampling_is_bilinear():
         torch.testing.assert_close(out[k], expected)
 
 
+def _score_loss_gradient(sample, planes, points, weight, target):
+    """The denoising loss's path in miniature: features of the points, an energy, its gradient
+    in the points (the score, kept differentiable), an L1 loss on it, and that loss's gradient
+    in the energy's weights: (features, score, weight gradient)."""
+    points = points.clone().requires_grad_(True)
+    features = sample(planes, points)  # (B, P, 3, C)
+    energy = torch.tanh(features.flatten(2) @ weight).sum()
+    (score,) = torch.autograd.grad(energy, points, create_graph=True)
+    (gradient,) = torch.autograd.grad((score - target).abs().sum(), weight)
+    return features.detach(), score.detach(), gradient
+
+
+def _grid_sample_reference(planes, points):
+    """sample_planes through torch's grid_sample and its own double backward."""
+    B, _, C, R, _ = planes.shape
+    grid = torch.stack([points[..., [0, 1]], points[..., [0, 2]], points[..., [1, 2]]], dim=1)
+    out = torch.nn.functional.grid_sample(planes.reshape(B * 3, C, R, R),
+                                          grid.reshape(B * 3, 1, -1, 2), mode="bilinear",
+                                          padding_mode="zeros", align_corners=True)
+    return out.view(B, 3, C, -1).permute(0, 3, 1, 2)
+
+
+def test_frozen_planes_give_grid_samples_values_scores_and_weight_gradients():
+    torch.manual_seed(0)
+    R, C = 6, 4
+    planes = torch.randn(2, 3, C, R, R, dtype=torch.float64)  # frozen: no gradient
+    points = torch.rand(2, 300, 3, dtype=torch.float64) * 2.4 - 1.2  # some outside the cube
+    points[:, :20] = torch.randint(0, R, (2, 20, 3)).double() * 2 / (R - 1) - 1  # on cell corners
+    weight = torch.randn(3 * C, 1, dtype=torch.float64, requires_grad=True)
+    target = torch.randn(2, 300, 3, dtype=torch.float64)
+    ours = _score_loss_gradient(sample_planes, planes, points, weight, target)
+    reference = _score_loss_gradient(_grid_sample_reference, planes, points, weight, target)
+    for a, b in zip(ours, reference, strict=True):
+        torch.testing.assert_close(a, b)
+    assert reference[2].abs().max() > 1e-3  # the weights do receive a gradient
+    # planes that train take torch's own path, their gradient included
+    trained = planes.clone().requires_grad_(True)
+    sample_planes(trained, points).sum().backward()
+    assert trained.grad is not None and trained.grad.abs().sum() > 0
+
+
 def test_scatter_then_sample_reads_back_cell_values():
     R = 8
     axis = torch.linspace(-1, 1, R)

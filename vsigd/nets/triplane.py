@@ -52,6 +52,73 @@ def sample_planes(planes: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     B, _, C, R, _ = planes.shape
     grid = plane_coordinates(points)  # (B, 3, P, 2), (u, v) = (width, height)
     flat = planes.reshape(B * 3, C, R, R)
-    sampled = F.grid_sample(flat, grid.reshape(B * 3, 1, -1, 2), mode="bilinear",
-                            padding_mode="zeros", align_corners=True)  # (B*3, C, 1, P)
+    grid = grid.reshape(B * 3, 1, -1, 2)
+    if grid.requires_grad and not planes.requires_grad and torch.is_grad_enabled():
+        sampled = _FrozenPlaneSample.apply(flat, grid)
+    else:
+        sampled = _bilinear(flat, grid)  # (B*3, C, 1, P)
     return sampled.view(B, 3, C, -1).permute(0, 3, 1, 2)
+
+
+def _bilinear(planes: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+    return F.grid_sample(planes, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
+
+
+class _FrozenPlaneSample(torch.autograd.Function):
+    """``_bilinear`` of planes that take no gradient (a frozen shape model's), differentiable
+    in the grid through ``_GridGradient``, whose own derivative is cheap.
+
+    The denoising loss differentiates the score, dE/d(pose), in the network's weights: through
+    the plane sampling that needs the derivative of the grid gradient in the upstream gradient
+    alone (a directional derivative of the bilinear map), where torch's double backward of
+    grid_sample also forms the grid's second derivative: 24 ms of a 138 ms training step
+    (docs/benchmarks.md, "Stage 2 training"). The second derivative in the grid is left out
+    (taken as zero), so a Hessian in the pose through frozen planes is not available here."""
+
+    @staticmethod
+    def forward(ctx, planes, grid):
+        planes = planes.to(grid.dtype)  # as autocast runs grid_sample: in the grid's precision
+        ctx.save_for_backward(planes, grid)
+        return _bilinear(planes, grid)
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        planes, grid = ctx.saved_tensors
+        return None, _GridGradient.apply(grad_out, planes, grid)
+
+
+class _GridGradient(torch.autograd.Function):
+    """The grid gradient of ``_bilinear`` for an upstream gradient, differentiable in that
+    upstream gradient: sum_c g_c ds_c/d(u, v), linear in g."""
+
+    @staticmethod
+    def forward(ctx, grad_out, planes, grid):
+        ctx.save_for_backward(planes, grid)
+        return torch.ops.aten.grid_sampler_2d_backward(
+            grad_out.to(planes.dtype), planes, grid, 0, 0, True, [False, True])[1]
+
+    @staticmethod
+    def backward(ctx, grad_grid_out):
+        planes, grid = ctx.saved_tensors
+        du, dv = _bilinear_slopes(planes, grid)
+        return (du * grad_grid_out[..., 0].unsqueeze(1)
+                + dv * grad_grid_out[..., 1].unsqueeze(1)), None, None
+
+
+def _bilinear_slopes(planes: torch.Tensor, grid: torch.Tensor):
+    """(ds/du, ds/dv) of ``_bilinear`` at the grid, each (N, C, H_out, W_out): the difference of
+    the samples on the cell's two edges, as grid_sample's own backward takes the slope of the
+    cell the point lies in (its lower corner's floor); cells beyond the plane read zeros."""
+    _, _, H, W = planes.shape
+    u, v = grid[..., 0], grid[..., 1]
+    x0 = ((u + 1) * (W - 1) / 2).floor()
+    y0 = ((v + 1) * (H - 1) / 2).floor()
+
+    def at(uu, vv):
+        return _bilinear(planes, torch.stack([uu, vv], dim=-1))
+
+    u_lo, u_hi = x0 * 2 / (W - 1) - 1, (x0 + 1) * 2 / (W - 1) - 1
+    v_lo, v_hi = y0 * 2 / (H - 1) - 1, (y0 + 1) * 2 / (H - 1) - 1
+    du = (at(u_hi, v) - at(u_lo, v)) * ((W - 1) / 2)
+    dv = (at(u, v_hi) - at(u, v_lo)) * ((H - 1) / 2)
+    return du, dv
