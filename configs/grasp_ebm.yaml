@@ -99,6 +99,6 @@ data:
     # view_noise: 1.0
     # clouds per object and epoch: 0, a fresh cloud for every item; 1, one cloud an epoch (drawn
     # afresh each epoch) that the frozen shape model encodes once instead of once an item
-    # (vsigd.data.grasp_data): 1.29-1.34x the steps per second at the same DSM loss, SR +0.3
+    # (vsigd.data.grasp_data): 1.29-1.36x the steps per second at the same DSM loss, SR +0.3
     # points on validation but -1.7 on test (docs/benchmarks.md, "Stage 2 training"): an option
     cloud_variants: 0
