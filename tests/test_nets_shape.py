@@ -70,6 +70,25 @@ def test_frozen_planes_give_grid_samples_values_scores_and_weight_gradients():
     assert trained.grad is not None and trained.grad.abs().sum() > 0
 
 
+def test_frozen_planes_under_autocast_sample_in_float32_as_grid_sample_does():
+    # the sampler's bfloat16 steps: autocast hands grid_sample a bfloat16 grid, runs it in
+    # float32 and returns float32 features; the frozen path must give the same
+    torch.manual_seed(1)
+    planes = torch.randn(2, 3, 4, 6, 6)
+    points = torch.rand(2, 80, 3) * 2 - 1
+    results = []
+    for sample in (sample_planes, _grid_sample_reference):
+        q = points.clone().requires_grad_(True)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            features = sample(planes, q.to(torch.bfloat16))
+        (gradient,) = torch.autograd.grad((features * features.detach()).sum(), q)
+        results.append((features, gradient))
+    (ours, ours_grad), (reference, reference_grad) = results
+    assert ours.dtype == reference.dtype == torch.float32
+    torch.testing.assert_close(ours, reference)
+    torch.testing.assert_close(ours_grad, reference_grad)
+
+
 def test_scatter_then_sample_reads_back_cell_values():
     R = 8
     axis = torch.linspace(-1, 1, R)

@@ -77,14 +77,18 @@ class _FrozenPlaneSample(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, planes, grid):
-        planes = planes.to(grid.dtype)  # as autocast runs grid_sample: in the grid's precision
+        # in float32 at least, as autocast runs grid_sample (the sampler's bfloat16 steps)
+        dtype = torch.promote_types(torch.promote_types(planes.dtype, grid.dtype), torch.float32)
+        ctx.grid_dtype = grid.dtype
+        planes, grid = planes.to(dtype), grid.to(dtype)
         ctx.save_for_backward(planes, grid)
-        return _bilinear(planes, grid)
+        with torch.autocast(grid.device.type, enabled=False):
+            return _bilinear(planes, grid)
 
     @staticmethod
     def backward(ctx, grad_out):
         planes, grid = ctx.saved_tensors
-        return None, _GridGradient.apply(grad_out, planes, grid)
+        return None, _GridGradient.apply(grad_out, planes, grid).to(ctx.grid_dtype)
 
 
 class _GridGradient(torch.autograd.Function):
