@@ -35,7 +35,6 @@ def batches(data: str, variants: int, n: int) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    from vsigd.diffusion.dsm import dsm_loss
     from vsigd.tasks.checkpoints import load_task
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -52,13 +51,10 @@ def main(argv=None) -> int:
     phases = {"encode": [], "loss forward": [], "loss backward": [], "optimiser + EMA": []}
 
     def step(batch, record: bool):
-        energy = task.conditioned_energy()
         marks = [time.perf_counter()]
-        code = task.shape_codes(energy, batch)
+        code = task.shape_codes(task.conditioned_energy(), batch)
         marks.append(time.perf_counter())
-        out = dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"]),
-                       batch["T_ctr_grasp"], task.schedule, task.translation_scale,
-                       task.weighting)
+        out = task._loss(batch, code=code)
         marks.append(time.perf_counter())
         optimizer.zero_grad()
         out["loss"].backward()

@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 from vsigd.data.distributed import ObjectSampler, ddp_ranks
+from vsigd.nets.conditioned_energy import padded
 
 CLOUDS = ("full", "partial", "mixed")
 
@@ -110,14 +111,15 @@ class JoinedItems(ConcatDataset):
 
 class PadCollate:
     """Stacks items whose clouds differ in size (each its own ``num_points``), the shorter ones
-    padded with their own first points: repeats change no nearest-point distance, and the
-    shape model encodes each cloud's own points (``num_points``), not the padding."""
+    padded with their own first points as the sampler pads (vsigd.nets.conditioned_energy.padded):
+    repeats change no nearest-point distance, and the shape model encodes each cloud's own
+    points (``num_points``), not the padding."""
 
     def __call__(self, items):
-        size = max(len(item["points"]) for item in items)
-        for item in items:
-            item["points"] = item["points"][torch.arange(size) % len(item["points"])]
-        return torch.utils.data.default_collate(items)
+        batch = torch.utils.data.default_collate(
+            [{k: v for k, v in item.items() if k != "points"} for item in items])
+        batch["points"] = padded([item["points"][None] for item in items])
+        return batch
 
 
 class SplitDataModule(L.LightningDataModule):

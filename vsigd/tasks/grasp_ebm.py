@@ -132,9 +132,11 @@ class GraspEBMTask(ShapeConditionedTask):
 
     # --- training --------------------------------------------------------------------------------
 
-    def _loss(self, batch, generator=None, averaged: bool = False, sigma=None):
+    def _loss(self, batch, generator=None, averaged: bool = False, sigma=None, code=None):
+        """The batch's DSM loss; ``code``: its shape codes where the caller has them already
+        (benchmarks/profile_training.py times the encoding apart)."""
         energy = self.conditioned_energy(averaged)
-        code = self.shape_codes(energy, batch)
+        code = self.shape_codes(energy, batch) if code is None else code
         return dsm_loss(lambda T, s: energy(code, T, batch["scale"], s, batch["points"]),
                         batch["T_ctr_grasp"], self.schedule, self.translation_scale,
                         self.weighting, generator=generator, sigma=sigma)
